@@ -1,0 +1,1 @@
+"""Benchmarks of hydrodrive_ros: ``./run bench [--only NAME] [--json FILE]``."""

@@ -1,0 +1,52 @@
+"""Single-channel incremental encoder behind the backlash, with the paper's noise (eq. 3).
+
+One channel only: the encoder counts pulses whichever way the plate turns, so the speed it
+gives is unsigned. 2500 pulses per wheel revolution of 4.7 m: one pulse per 1.88 mm.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hydrodrive_ros.parameters import EncoderParams
+
+
+def noisy_travel(travel: np.ndarray, k_noise: np.ndarray | float, w: np.ndarray) -> np.ndarray:
+    """eq. 3, y_sim = y + y * k_noise * w, applied to the unsigned travel (m) of one sample.
+
+    ``w`` is standard Gaussian. The count of a real encoder never runs backwards, so a
+    (practically impossible) negative factor counts as no travel.
+    """
+    return np.maximum(travel * (1.0 + k_noise * w), 0.0)
+
+
+def speed_from_pulses(delta_pulses: np.ndarray | float, dt: float, params: EncoderParams) -> np.ndarray:
+    """Unsigned wheel speed (m/s) from the pulses counted over ``dt`` seconds."""
+    return np.asarray(delta_pulses, dtype=float) * params.pulse_length / dt
+
+
+class Encoder:
+    """Pulse counter for ``n`` wheels: accumulates noisy sensor travel, counts whole pulses."""
+
+    def __init__(self, params: EncoderParams, n: int) -> None:
+        self.params = params
+        self.travel = np.zeros(n)  # m of (noisy) sensor travel since start
+
+    def reset(self) -> None:
+        self.travel[:] = 0.0
+
+    def count(self, travel: np.ndarray) -> np.ndarray:
+        """Cumulative pulse count (int64) for a cumulative travel in m."""
+        return np.floor(travel / self.params.pulse_length + 1e-9).astype(np.int64)
+
+    def step(self, sensor_travel: np.ndarray, k_noise: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """Add one step of sensor travel (m, unsigned); return the cumulative pulse count."""
+        self.travel = self.travel + noisy_travel(sensor_travel, k_noise, w)
+        return self.count(self.travel)
+
+    def run(self, sensor_travel: np.ndarray, k_noise: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """``step`` for every row of ``sensor_travel`` (time on axis 0)."""
+        total = self.travel + np.cumsum(noisy_travel(sensor_travel, k_noise, w), axis=0)
+        if len(total):
+            self.travel = total[-1].copy()
+        return self.count(total)
