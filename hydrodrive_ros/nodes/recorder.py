@@ -1,0 +1,95 @@
+"""Demo node: records wheel state, true and measured speeds into a ``DemoRecorder``.
+
+Times are the recorder's ROS clock (sim time in the demo) relative to the setpoint player's
+start, so ticks, true speeds and the schedule share one time base.  Wheel-state and true-speed
+messages carry the sim-time stamp of their publisher; measured speeds are stamped with bus
+(wall) time by the bridge, so those are timed at arrival instead.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from hydrodrive_ros.demo.recorder import DemoRecorder, Tick
+from hydrodrive_ros.nodes import topics
+from hydrodrive_ros.switching import Mode
+
+# Best effort matches both reliable and best-effort publishers; deep so nothing is lost in bursts.
+OBSERVE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
+TRUE_SPEED_TOPIC = getattr(topics, "TRUE_SPEED", f"{topics.NAMESPACE}/true_speed")
+
+
+def parse_mode(text: str) -> int:
+    """Mode as int from a wheel-state value: '0'/'1'/'2' or a Mode name (any case)."""
+    try:
+        return int(float(text))
+    except ValueError:
+        return int(Mode[text.strip().upper()])
+
+
+def wheel_state_tick(msg: DiagnosticArray, names: Sequence[str], t: float) -> Tick | None:
+    """One Tick from a wheel-state DiagnosticArray (a status per wheel, KeyValues mode/beta/speed_estimate/u)."""
+    by_wheel: dict[str, dict[str, str]] = {}
+    for status in msg.status:
+        wheel = next((n for n in names if status.name == n or status.name.endswith(n)), None)
+        if wheel is not None:
+            by_wheel[wheel] = {kv.key: kv.value for kv in status.values}
+    if set(by_wheel) != set(names):
+        return None
+
+    def column(key: str, convert: Callable[[str], float] = float) -> np.ndarray:
+        return np.array([convert(by_wheel[n].get(key, "nan")) for n in names], dtype=float)
+
+    return Tick(t=t, u=column("u"), mode=column("mode", parse_mode), beta=column("beta"),
+                speed=column("speed_estimate"))
+
+
+class RecorderNode(Node):
+    def __init__(self, recorder: DemoRecorder, start_s: Callable[[], float | None], *,
+                 use_sim_time: bool = True, name: str = "demo_recorder"):
+        super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=use_sim_time)],
+                         automatically_declare_parameters_from_overrides=True, use_global_arguments=False)
+        self.recorder = recorder
+        self._start_s = start_s
+        self.rejected = 0
+        self.create_subscription(DiagnosticArray, topics.WHEEL_STATE, self._on_wheel_state, topics.STATE_QOS)
+        self.create_subscription(JointState, TRUE_SPEED_TOPIC, self._on_true_speed, OBSERVE_QOS)
+        self.create_subscription(JointState, topics.MEASURED_SPEED, self._on_measured, OBSERVE_QOS)
+
+    def _relative(self, stamp=None) -> float | None:
+        start = self._start_s()
+        if start is None:
+            return None
+        t = stamp.sec + stamp.nanosec * 1e-9 if stamp is not None else 0.0
+        if t <= 0.0:
+            t = self.get_clock().now().nanoseconds * 1e-9
+        return t - start
+
+    def _ordered(self, msg: JointState) -> np.ndarray | None:
+        index = {n: i for i, n in enumerate(msg.name)}
+        if any(n not in index for n in self.recorder.names) or len(msg.velocity) < len(msg.name):
+            return None
+        return np.array([msg.velocity[index[n]] for n in self.recorder.names])
+
+    def _on_wheel_state(self, msg: DiagnosticArray) -> None:
+        t = self._relative(msg.header.stamp)
+        tick = wheel_state_tick(msg, self.recorder.names, t) if t is not None else None
+        if tick is not None:
+            self.recorder.add_tick(tick)
+
+    def _on_true_speed(self, msg: JointState) -> None:
+        t, v = self._relative(msg.header.stamp), self._ordered(msg)
+        if t is not None and v is not None:
+            self.recorder.add_true_speed(t, v)
+
+    def _on_measured(self, msg: JointState) -> None:
+        t, y = self._relative(), self._ordered(msg)
+        if t is not None and y is not None:
+            self.recorder.add_measured_speed(t, y)

@@ -1,0 +1,57 @@
+"""Demo node: publishes a ``SetpointSchedule`` on the setpoint topic (sensor_msgs/JointState).
+
+It runs on ROS time (sim time in the demo): the schedule starts at the first clock reading
+after start-up and is published at ``rate_hz`` (faster than the controller's 10 Hz so the
+setpoint the controller sees lags the schedule by at most one publishing period).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+from hydrodrive_ros.demo.setpoint_player import SetpointSchedule
+from hydrodrive_ros.nodes import topics
+
+
+class SetpointPlayerNode(Node):
+    def __init__(self, schedule: SetpointSchedule, *, rate_hz: float = 50.0, use_sim_time: bool = True,
+                 name: str = "demo_setpoint_player"):
+        super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=use_sim_time)],
+                         automatically_declare_parameters_from_overrides=True, use_global_arguments=False)
+        self.schedule = schedule
+        self.start_s: float | None = None
+        self.elapsed_s = 0.0
+        self.published = 0
+        self._stopped = False
+        self._pub = self.create_publisher(JointState, topics.SETPOINT, topics.COMMANDS_QOS)
+        self._timer = self.create_timer(1.0 / rate_hz, self._on_timer)
+
+    def now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_timer(self) -> None:
+        now = self.now_s()
+        if now <= 0.0 or self._stopped:  # sim time: no /clock received yet
+            return
+        if self.start_s is None:
+            self.start_s = now
+        self.elapsed_s = now - self.start_s
+        values = self.schedule.at(self.elapsed_s) if not self.schedule.finished(self.elapsed_s) \
+            else np.zeros(len(self.schedule.names))
+        self.publish(values)
+
+    def publish(self, values: np.ndarray) -> None:
+        msg = JointState()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.name = list(self.schedule.names)
+        msg.velocity = [float(v) for v in values]
+        self._pub.publish(msg)
+        self.published += 1
+
+    def stop(self) -> None:
+        """Publish zero setpoints once and stop playing."""
+        self._stopped = True
+        self.publish(np.zeros(len(self.schedule.names)))
