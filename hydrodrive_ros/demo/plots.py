@@ -7,10 +7,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from hydrodrive_ros.simulation import ClosedLoopResult  # noqa: E402
-from hydrodrive_ros.switching import Mode  # noqa: E402
+from hydrodrive_ros.simulation import ClosedLoopResult
+from hydrodrive_ros.switching import Mode
 
 
 def plot_demo(result: ClosedLoopResult, names: list[str], path: Path, title: str = "") -> Path:

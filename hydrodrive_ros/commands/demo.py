@@ -1,0 +1,69 @@
+"""``./run demo``: plant_sim, can_bridge and controller closed loop on the paper's ramp-and-step
+setpoints (all four wheels, through the setpoint topic), on ROS sim time; table + summary.json,
+a PNG and the candump log of the bus in --out."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import yaml
+
+from hydrodrive_ros.cli import UserError
+from hydrodrive_ros.demo.session import DemoError, DemoOptions, run_demo
+from hydrodrive_ros.parameters import DEFAULT_CONFIG
+
+HELP = "closed-loop demo: plant_sim + can_bridge + controller on a CAN bus, per-wheel table, plot, bus log"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", type=Path, default=Path("demo-output"), help="output directory (default: %(default)s)")
+    parser.add_argument("--bus", default="virtual",
+                        help="'virtual' (python-can, all nodes in this process; default) or 'socketcan:vcan0' "
+                             "(nodes as separate processes on a real SocketCAN channel)")
+    parser.add_argument("--profile", default="paper_ramp_step", help="setpoint profile (default: %(default)s)")
+    parser.add_argument("--duration", type=float, metavar="S", help="play only the first S seconds of the profile")
+    parser.add_argument("--time-scale", type=float, default=2.0,
+                        help="sim seconds per wall second published by plant_sim on /clock (default: %(default)s)")
+    parser.add_argument("--engine-rpm", type=float, default=1500.0, help="engine speed, rpm (default: %(default)s)")
+    parser.add_argument("--plant-param", action="append", default=[], metavar="NAME=VALUE",
+                        help="extra plant_sim parameter, e.g. a hidden effect: deadzone=0.08 (repeatable)")
+    parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="parameter YAML (default: %(default)s)")
+
+
+def parse_plant_params(items: list[str]) -> dict[str, object]:
+    """['deadzone=0.08', 'rate_limit=2'] -> {'deadzone': 0.08, 'rate_limit': 2} (values as YAML scalars)."""
+    params: dict[str, object] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or not name.strip() or not text.strip():
+            raise UserError(f"--plant-param {item!r}: expected NAME=VALUE, e.g. deadzone=0.08")
+        value = yaml.safe_load(text)
+        if not isinstance(value, (int, float, str, bool)):
+            raise UserError(f"--plant-param {item!r}: value must be a number, a string or a boolean")
+        params[name.strip()] = value
+    return params
+
+
+def run(args: argparse.Namespace) -> int:
+    if not 0.1 <= args.time_scale <= 20.0:
+        raise UserError(f"--time-scale {args.time_scale}: must be within [0.1, 20]")
+    if args.engine_rpm <= 0:
+        raise UserError(f"--engine-rpm {args.engine_rpm}: must be > 0")
+    opts = DemoOptions(out=args.out, bus=args.bus, profile=args.profile, duration_s=args.duration,
+                       time_scale=args.time_scale, engine_rpm=args.engine_rpm,
+                       plant_params=parse_plant_params(args.plant_param), config=args.config)
+    try:
+        outcome = run_demo(opts)
+    except DemoError as exc:
+        raise UserError(str(exc)) from None
+    summary = outcome.summary
+    print(f"closed loop on the {summary['bus']} bus: {summary['profile']} ({summary['duration_s']:.0f} s sim, "
+          f"{outcome.wall_s:.1f} s wall), engine {summary['engine_rpm']:.0f} rpm, "
+          f"{summary['controller_ticks']}/{summary['expected_ticks']} controller ticks, "
+          f"{summary['bus_frames']} CAN frames, setpoint sign changes: {summary['setpoint_sign_changes']}")
+    print(outcome.table)
+    core = ", ".join(f"{name} {row['iae_m']:.3f}" for name, row in summary["core_simulation"].items())
+    print(f"core simulation of the same profile, IAE m: {core}")
+    print("wrote " + ", ".join(str(p) for p in outcome.paths.values()))
+    return 0
