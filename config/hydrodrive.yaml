@@ -22,3 +22,16 @@
     engine:
       idle_rpm: 740.0
       max_rpm: 2500.0
+controller:
+  ros__parameters:
+    mode: closed_loop             # closed_loop (speed control) | open_loop (play open_loop_file)
+    variant: three_mode           # three_mode (the paper) | stiff | soft; read-only
+    max_speed: 4.0                # m/s, |setpoint| limit (clamped, reported); open loop aborts beyond it
+    max_accel: 10.0               # m/s^2, limit on setpoint changes
+    setpoint_timeout: 0.5         # s without a setpoint before it ramps to zero ...
+    timeout_decel: 1.0            # ... at this deceleration, m/s^2
+    encoder_timeout: 0.3          # s, older encoder data -> neutral
+    engine_timeout: 0.3           # s, older engine speed -> neutral
+    diagnostics_period: 1.0       # s between /diagnostics messages when nothing changes
+    open_loop_file: ""            # experiment CSV (t,u,engine_rpm) from ./run experiment
+    open_loop_wheels: [wheel_1, wheel_2, wheel_3, wheel_4]

@@ -1,0 +1,300 @@
+"""``controller``: the 10 Hz wheel-speed controller node (thin ROS shell over control_loop).
+
+Subscribes to setpoints (SETPOINT JointState, wheel_setpoint(w) Float64), measured unsigned
+wheel speeds (MEASURED_SPEED) and engine speed (ENGINE_SPEED); each tick of one timer (node
+clock, so ROS sim time under ``use_sim_time``) asks ``ControlLoop`` for the commands and
+publishes PUMP_COMMAND (effort[i] = u, header stamp = the tick time), WHEEL_STATE and
+/diagnostics. All decisions are in ``hydrodrive_ros.control_loop``; see the README section
+"controller node" for parameters and topics.
+
+    ros2 run hydrodrive_ros controller --ros-args --params-file config/hydrodrive.yaml
+    python -m hydrodrive_ros.nodes.controller --ros-args -p max_speed:=2.0
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import threading
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.duration import Duration
+from rclpy.exceptions import ParameterException
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+from rclpy.time import Time
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from hydrodrive_ros.control_loop import (
+    ControlLoop,
+    DiagnosticsThrottle,
+    ParamSpec,
+    Status,
+    TickResult,
+    check_value,
+    configure,
+    parameter_specs,
+)
+from hydrodrive_ros.input_health import data_time
+from hydrodrive_ros.nodes import topics
+from hydrodrive_ros.parameters import DEFAULT_CONFIG, ParameterError, SystemConfig, load_system
+
+_TYPES = {"double": ParameterType.PARAMETER_DOUBLE, "string": ParameterType.PARAMETER_STRING,
+          "string_array": ParameterType.PARAMETER_STRING_ARRAY}
+_PARAM_TYPES = {"double": Parameter.Type.DOUBLE, "string": Parameter.Type.STRING,
+                "string_array": Parameter.Type.STRING_ARRAY}
+_DOUBLE_MAX = sys.float_info.max
+ACK_TIMEOUT_S = 0.5  # how long shutdown waits for subscribers to acknowledge the neutral command
+
+
+def default_config_path() -> Path | None:
+    """config/hydrodrive.yaml of the source tree, else of the installed package share, else None."""
+    if DEFAULT_CONFIG.exists():
+        return DEFAULT_CONFIG
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    except ImportError:
+        return None
+    try:
+        path = Path(get_package_share_directory("hydrodrive_ros")) / "config" / "hydrodrive.yaml"
+    except PackageNotFoundError:
+        return None
+    return path if path.exists() else None
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """ROS descriptor with the spec's range (open ends are stated in additional_constraints)."""
+    d = ParameterDescriptor(name=spec.name, type=_TYPES[spec.kind], description=spec.description,
+                            read_only=spec.read_only)
+    if spec.bound is not None:
+        lo = max(spec.bound.lo, -_DOUBLE_MAX)
+        hi = min(spec.bound.hi, _DOUBLE_MAX)
+        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+        d.additional_constraints = f"allowed range {spec.bound.describe()}"
+    elif spec.choices:
+        d.additional_constraints = f"one of: {', '.join(spec.choices)}"
+    return d
+
+
+def status_msg(status: Status) -> DiagnosticStatus:
+    return DiagnosticStatus(level=bytes([status.level]), name=status.name, message=status.message,
+                            hardware_id=status.hardware_id,
+                            values=[KeyValue(key=k, value=v) for k, v in status.values.items()])
+
+
+class ControllerNode(Node):
+    """The controller node. Raises ParameterError (one line, names the parameter) on bad parameters."""
+
+    def __init__(self, node_name: str = "controller", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        try:
+            self.config = self._declare_parameters()
+        except BaseException:
+            super().destroy_node()
+            raise
+        self.loop = ControlLoop(self.config)
+        self._pending = None
+        self._stopped = False
+        self._throttle = DiagnosticsThrottle()
+        self._logged: dict[str, tuple[int, str]] = {}
+        self._prefix = f"{self.get_name()}: "
+        self.pump_pub = self.create_publisher(JointState, topics.PUMP_COMMAND, topics.COMMANDS_QOS)
+        self.state_pub = self.create_publisher(DiagnosticArray, topics.WHEEL_STATE, topics.STATE_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.STATE_QOS)
+        self.create_subscription(JointState, topics.SETPOINT, self._on_setpoints, topics.COMMANDS_QOS)
+        for wheel in self.loop.names:
+            self.create_subscription(Float64, topics.wheel_setpoint(wheel),
+                                     lambda msg, w=wheel: self._on_wheel_setpoint(w, msg), topics.COMMANDS_QOS)
+        self.create_subscription(JointState, topics.MEASURED_SPEED, self._on_speed, topics.MEASUREMENTS_QOS)
+        self.create_subscription(JointState, topics.ENGINE_SPEED, self._on_engine, topics.MEASUREMENTS_QOS)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.timer = self.create_timer(self.config.system.sample_time, self._tick)
+        self.get_logger().info(
+            f"{self.config.settings.mode}, {self.config.settings.variant}, wheels {', '.join(self.loop.names)}, "
+            f"period {self.config.system.sample_time:g} s")
+
+    # -- parameters --------------------------------------------------------------------------
+
+    def _declare_parameters(self):
+        overrides = getattr(self, "_parameter_overrides", {})
+        path = default_config_path()
+        defaults: SystemConfig | None = load_system(path) if path else None
+        names = self._declare_wheel_names(overrides, defaults)
+        for spec in parameter_specs(defaults, names):
+            value = overrides[spec.name].value if spec.name in overrides else spec.default
+            check_value(spec, value)
+            if spec.kind == "double" and isinstance(value, int):
+                # "max_speed: 4" in YAML or -p max_speed:=4 means 4.0; ROS would refuse the integer.
+                overrides[spec.name] = Parameter(spec.name, value=float(value))
+            default = spec.default if spec.default is not None else _PARAM_TYPES[spec.kind]
+            self.declare_parameter(spec.name, default, descriptor(spec))
+        return configure(self._values(), names)
+
+    def _declare_wheel_names(self, overrides, defaults: SystemConfig | None) -> list[str]:
+        default = defaults.wheel_names if defaults else None
+        spec = ParamSpec("wheel_names", default, "string_array", "wheels, in the order of all per-wheel arrays",
+                         read_only=True)
+        names = check_value(spec, overrides["wheel_names"].value if "wheel_names" in overrides else default)
+        if not names or len(set(names)) != len(names):
+            raise ParameterError(f"wheel_names: expected a non-empty list of distinct names, got {names!r}")
+        self.declare_parameter("wheel_names", default or Parameter.Type.STRING_ARRAY, descriptor(spec))
+        return names
+
+    def _values(self) -> dict[str, Any]:
+        return {name: p.value for name, p in self._parameters.items()}
+
+    def _on_set_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
+        values = self._values()
+        values.update({p.name: p.value for p in params})
+        try:
+            config = configure(values, self.loop.names)
+        except ParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self._pending = config  # applied at the start of the next tick
+        return SetParametersResult(successful=True)
+
+    # -- inputs ------------------------------------------------------------------------------
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_setpoints(self, msg: JointState) -> None:
+        now = self._now()
+        if len(msg.velocity) != len(msg.name):
+            self.loop.note_malformed(f"setpoint message with {len(msg.name)} names but {len(msg.velocity)} velocities",
+                                     now)
+            return
+        for name, value in zip(msg.name, msg.velocity, strict=True):
+            self.loop.offer_setpoint(name, value, now)
+
+    def _on_wheel_setpoint(self, wheel: str, msg: Float64) -> None:
+        self.loop.offer_setpoint(wheel, msg.data, self._now())
+
+    def _stamp_time(self, msg: JointState) -> float:
+        stamp = Time.from_msg(msg.header.stamp).nanoseconds * 1e-9
+        return data_time(stamp, self._now())
+
+    def _on_speed(self, msg: JointState) -> None:
+        t = self._stamp_time(msg)
+        for name, value in zip(msg.name, msg.velocity, strict=False):
+            if name in self.loop.names:
+                self.loop.health.record_speed(self.loop.names.index(name), value, t)
+
+    def _on_engine(self, msg: JointState) -> None:
+        if topics.ENGINE_JOINT not in msg.name:
+            return
+        index = list(msg.name).index(topics.ENGINE_JOINT)
+        value = msg.velocity[index] if index < len(msg.velocity) else math.nan
+        self.loop.health.record_engine(value, self._stamp_time(msg))
+
+    # -- tick --------------------------------------------------------------------------------
+
+    def _tick(self) -> None:
+        if self._stopped:
+            return
+        stamp = self.get_clock().now()
+        now = stamp.nanoseconds * 1e-9
+        if self._pending is not None:
+            self.loop.reconfigure(self._pending)
+            self.config, self._pending = self._pending, None
+        result = self.loop.tick(now)
+        self._publish_command(result.u, stamp)
+        self._publish_state(result, stamp)
+        statuses = self.loop.statuses(result, self._prefix)
+        if self._throttle.due(now, statuses, self.config.settings.diagnostics_period):
+            self._publish_diagnostics(statuses, stamp)
+        self._log_changes(statuses)
+
+    def _publish_command(self, u, stamp) -> None:
+        msg = JointState(name=list(self.loop.names), effort=[float(x) for x in u])
+        msg.header.stamp = stamp.to_msg()
+        self.pump_pub.publish(msg)
+
+    def _publish_state(self, result: TickResult, stamp) -> None:
+        msg = DiagnosticArray(status=[status_msg(s) for s in self.loop.wheel_statuses(result, self._prefix)])
+        msg.header.stamp = stamp.to_msg()
+        self.state_pub.publish(msg)
+
+    def _publish_diagnostics(self, statuses: Sequence[Status], stamp) -> None:
+        msg = DiagnosticArray(status=[status_msg(s) for s in statuses])
+        msg.header.stamp = stamp.to_msg()
+        self.diag_pub.publish(msg)
+
+    def _log_changes(self, statuses: Sequence[Status]) -> None:
+        """Log each status when it changes (OK statuses only once they were not OK before)."""
+        for s in statuses:
+            key = (s.level, s.message)
+            previous = self._logged.get(s.name)
+            if previous != key and (previous is not None or s.level > 0):
+                log = (self.get_logger().info, self.get_logger().warning, self.get_logger().error)[min(s.level, 2)]
+                log(f"{s.name}: {s.message}")
+            self._logged[s.name] = key
+
+    # -- stop --------------------------------------------------------------------------------
+
+    def stop(self, reason: str = "shutting down") -> None:
+        """Publish neutral (u = 0 on every wheel) and stop ticking; waits briefly for acknowledgement."""
+        if self._stopped:
+            return
+        self._stopped = True
+        self.timer.cancel()
+        if not self.context.ok():
+            return
+        stamp = self.get_clock().now()
+        self._publish_command(self.loop.neutral(), stamp)
+        self._publish_diagnostics([Status(f"{self._prefix}modes", 0, f"stopped ({reason}): neutral commanded")],
+                                  stamp)
+        self.pump_pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+        self.get_logger().info(f"{reason}: neutral commanded")
+
+    def destroy_node(self) -> None:
+        if hasattr(self, "loop"):
+            self.stop()
+        super().destroy_node()
+
+
+def _install_stop_handlers(stop: threading.Event) -> None:
+    def handler(signum, _frame):
+        stop.set()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, handler)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the node until SIGINT/SIGTERM; exit 0, or 2 with one line on a bad parameter."""
+    stop = threading.Event()
+    _install_stop_handlers(stop)
+    # Our own handlers: rclpy's would shut the context down before neutral can be published.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        try:
+            node = ControllerNode()
+        except (ParameterError, ParameterException) as exc:
+            print(f"controller: error: {exc}", file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            while not stop.is_set() and rclpy.ok():
+                executor.spin_once(timeout_sec=0.05)
+        finally:
+            node.stop("signal" if stop.is_set() else "shutdown")
+            executor.remove_node(node)
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
