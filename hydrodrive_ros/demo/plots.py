@@ -9,6 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from hydrodrive_ros.demo.recorder import NEUTRAL
 from hydrodrive_ros.simulation import ClosedLoopResult
 from hydrodrive_ros.switching import Mode
 
@@ -27,8 +28,9 @@ def plot_demo(result: ClosedLoopResult, names: list[str], path: Path, title: str
         left.set_ylabel(f"{name}\nspeed (m/s)")
         left.grid(alpha=0.3)
         right.step(result.t, result.mode[:, j], where="post", color="tab:purple", lw=1.0, label="mode")
-        right.set_yticks([m.value for m in Mode], [m.name.lower() for m in Mode], fontsize=7)
-        right.set_ylim(-0.3, max(m.value for m in Mode) + 0.3)
+        right.set_yticks([NEUTRAL, *(m.value for m in Mode)], ["neutral", *(m.name.lower() for m in Mode)],
+                         fontsize=7)
+        right.set_ylim(NEUTRAL - 0.3, max(m.value for m in Mode) + 0.3)
         beta_axis = right.twinx()
         beta_axis.plot(result.t, result.beta[:, j], color="tab:green", lw=0.8, label="beta")
         beta_axis.axhline(1.0, color="tab:green", ls=":", lw=0.8)

@@ -19,6 +19,8 @@ from hydrodrive_ros.commands.simulate import format_table, summarize
 from hydrodrive_ros.demo.setpoint_player import SetpointSchedule
 from hydrodrive_ros.simulation import ClosedLoopResult
 
+NEUTRAL = -1  # mode value of a wheel the controller holds in neutral (stale data, stopped)
+
 
 @dataclass
 class _Series:

@@ -132,7 +132,9 @@ class _Progress:
     def __call__(self, player) -> None:
         now = time.monotonic()
         if player.start_s is None and now - self.start > self.opts.startup_timeout_s:
-            raise DemoError(f"no sim time from plant_sim's /clock within {self.opts.startup_timeout_s:.0f} s")
+            why = ("plant_sim published no /clock" if player.now_s() <= 0.0 else
+                   "the controller kept a wheel in neutral (no fresh encoder data or engine speed)")
+            raise DemoError(f"the closed loop did not come up within {self.opts.startup_timeout_s:.0f} s: {why}")
         if now >= self.next_report:
             self.next_report += 5.0
             self.opts.progress(f"demo: sim {player.elapsed_s:5.1f} / {self.schedule.duration_s:.0f} s, "
@@ -143,26 +145,57 @@ class _Progress:
         return player.start_s is not None and player.elapsed_s >= self.schedule.duration_s + 0.15
 
 
-def _run_in_process(opts: DemoOptions, schedule: SetpointSchedule, recorder: DemoRecorder, params_file: Path):
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
+def create_system_nodes(context) -> dict[str, object]:
+    """plant_sim, can_bridge and controller in ``context`` (parameters from its global arguments)."""
     from hydrodrive_ros.nodes.can_bridge import CanBridgeNode
     from hydrodrive_ros.nodes.controller import ControllerNode
     from hydrodrive_ros.nodes.plant_sim import PlantSimNode
 
-    context = rclpy.Context()
-    # No rclpy signal handler: Ctrl-C becomes KeyboardInterrupt here, and the nodes are still alive
-    # in ``finally`` to send their neutral commands.
-    rclpy.init(args=ros_arguments(opts, params_file), context=context, signal_handler_options=SignalHandlerOptions.NO)
-    executor = SingleThreadedExecutor(context=context)
     nodes: dict[str, object] = {}
     try:
         nodes["plant_sim"] = PlantSimNode(context=context)
-        _check_plant_params(nodes["plant_sim"], opts.plant_params)
         nodes["can_bridge"] = CanBridgeNode(context=context)
         nodes["controller"] = ControllerNode(context=context)
+    except BaseException:
+        for node in nodes.values():
+            node.destroy_node()
+        raise
+    return nodes
+
+
+def stop_system_nodes(executor, nodes: dict[str, object]) -> None:
+    """Controller neutral first (and forwarded by the bridge), then the bridge's neutral frames, then the plant."""
+    for name in STOP_ORDER:
+        node = nodes.get(name)
+        if node is None:
+            continue
+        if hasattr(node, "stop"):
+            node.stop("demo finished")
+            _spin_for(executor, 0.2)
+        executor.remove_node(node)
+        node.destroy_node()
+
+
+def init_context(args: list[str]):
+    """A fresh rclpy context; no rclpy signal handler, so Ctrl-C becomes KeyboardInterrupt here and the
+    nodes are still alive in ``finally`` to send their neutral commands."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    context = rclpy.Context()
+    rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    return context
+
+
+def _run_in_process(opts: DemoOptions, schedule: SetpointSchedule, recorder: DemoRecorder, params_file: Path):
+    from rclpy.executors import SingleThreadedExecutor
+
+    context = init_context(ros_arguments(opts, params_file))
+    executor = SingleThreadedExecutor(context=context)
+    nodes: dict[str, object] = {}
+    try:
+        nodes = create_system_nodes(context)
+        _check_plant_params(nodes["plant_sim"], opts.plant_params)
         player, recorder_node = _ros_nodes_in(context, schedule, recorder)
         for node in [*nodes.values(), player, recorder_node]:
             executor.add_node(node)
@@ -173,11 +206,7 @@ def _run_in_process(opts: DemoOptions, schedule: SetpointSchedule, recorder: Dem
         player.stop()
         _spin_for(executor, 0.3)  # the controller's last tick and the bridge's frames reach the bus
     finally:
-        for name in STOP_ORDER:
-            node = nodes.get(name)
-            if node is not None:
-                node.destroy_node()  # controller: neutral command; bridge: neutral frames before closing
-                _spin_for(executor, 0.1)
+        stop_system_nodes(executor, nodes)
         executor.shutdown()
         context.try_shutdown()
 
@@ -186,8 +215,10 @@ def _ros_nodes_in(context, schedule, recorder):
     from hydrodrive_ros.nodes.recorder import RecorderNode
     from hydrodrive_ros.nodes.setpoint_player import SetpointPlayerNode
 
-    player = SetpointPlayerNode(schedule, context=context)
-    return player, RecorderNode(recorder, lambda: player.start_s, context=context)
+    holder: dict[str, RecorderNode] = {}
+    player = SetpointPlayerNode(schedule, ready=lambda: holder["recorder"].loop_live, context=context)
+    holder["recorder"] = RecorderNode(recorder, lambda: player.start_s, context=context)
+    return player, holder["recorder"]
 
 
 def _spin_for(executor, seconds: float) -> None:
@@ -203,14 +234,11 @@ def _check_plant_params(plant, params: dict[str, object]) -> None:
 
 
 def _run_processes(opts: DemoOptions, schedule: SetpointSchedule, recorder: DemoRecorder, params_file: Path):
-    import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
 
     procs: dict[str, subprocess.Popen] = {}
     logs = {}
-    context = rclpy.Context()
-    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
+    context = init_context([])
     executor = SingleThreadedExecutor(context=context)
     try:
         for name in NODE_NAMES:

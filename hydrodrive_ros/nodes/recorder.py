@@ -17,7 +17,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from hydrodrive_ros.demo.recorder import DemoRecorder, Tick
+from hydrodrive_ros.demo.recorder import NEUTRAL, DemoRecorder, Tick
 from hydrodrive_ros.nodes import topics
 from hydrodrive_ros.switching import Mode
 
@@ -27,11 +27,13 @@ TRUE_SPEED_TOPIC = getattr(topics, "TRUE_SPEED", f"{topics.NAMESPACE}/true_speed
 
 
 def parse_mode(text: str) -> int:
-    """Mode as int from a wheel-state value: '0'/'1'/'2' or a Mode name (any case)."""
-    try:
-        return int(float(text))
-    except ValueError:
-        return int(Mode[text.strip().upper()])
+    """Mode as int from a wheel-state value: a Mode name (any case), 'neutral', or a number."""
+    name = text.strip().upper()
+    if name == "NEUTRAL":
+        return NEUTRAL
+    if name in Mode.__members__:
+        return int(Mode[name])
+    return int(float(text))
 
 
 def wheel_state_tick(msg: DiagnosticArray, names: Sequence[str], t: float) -> Tick | None:
@@ -53,12 +55,12 @@ def wheel_state_tick(msg: DiagnosticArray, names: Sequence[str], t: float) -> Ti
 
 class RecorderNode(Node):
     def __init__(self, recorder: DemoRecorder, start_s: Callable[[], float | None], *,
-                 use_sim_time: bool = True, name: str = "demo_recorder"):
+                 use_sim_time: bool = True, name: str = "demo_recorder", **kwargs):
         super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=use_sim_time)],
-                         automatically_declare_parameters_from_overrides=True, use_global_arguments=False)
+                         automatically_declare_parameters_from_overrides=True, use_global_arguments=False, **kwargs)
         self.recorder = recorder
         self._start_s = start_s
-        self.rejected = 0
+        self.loop_live = False  # a wheel state with no wheel in neutral has arrived
         self.create_subscription(DiagnosticArray, topics.WHEEL_STATE, self._on_wheel_state, topics.STATE_QOS)
         self.create_subscription(JointState, TRUE_SPEED_TOPIC, self._on_true_speed, OBSERVE_QOS)
         self.create_subscription(JointState, topics.MEASURED_SPEED, self._on_measured, OBSERVE_QOS)
@@ -80,8 +82,11 @@ class RecorderNode(Node):
 
     def _on_wheel_state(self, msg: DiagnosticArray) -> None:
         t = self._relative(msg.header.stamp)
-        tick = wheel_state_tick(msg, self.recorder.names, t) if t is not None else None
-        if tick is not None:
+        tick = wheel_state_tick(msg, self.recorder.names, 0.0 if t is None else t)
+        if tick is None:
+            return
+        self.loop_live = self.loop_live or bool(np.all(tick.mode != NEUTRAL))
+        if t is not None:
             self.recorder.add_tick(tick)
 
     def _on_true_speed(self, msg: JointState) -> None:

@@ -1,11 +1,14 @@
 """Demo node: publishes a ``SetpointSchedule`` on the setpoint topic (sensor_msgs/JointState).
 
-It runs on ROS time (sim time in the demo): the schedule starts at the first clock reading
-after start-up and is published at ``rate_hz`` (faster than the controller's 10 Hz so the
+It runs on ROS time (sim time in the demo): the schedule starts at the first clock reading at
+which ``ready()`` is true (the demo: the controller's loop is live, no wheel in neutral), zeros are
+published before that; the schedule is published at ``rate_hz`` (faster than the controller's 10 Hz so the
 setpoint the controller sees lags the schedule by at most one publishing period).
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 from rclpy.node import Node
@@ -17,11 +20,12 @@ from hydrodrive_ros.nodes import topics
 
 
 class SetpointPlayerNode(Node):
-    def __init__(self, schedule: SetpointSchedule, *, rate_hz: float = 50.0, use_sim_time: bool = True,
-                 name: str = "demo_setpoint_player"):
+    def __init__(self, schedule: SetpointSchedule, *, ready: Callable[[], bool] = lambda: True,
+                 rate_hz: float = 50.0, use_sim_time: bool = True, name: str = "demo_setpoint_player", **kwargs):
         super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=use_sim_time)],
-                         automatically_declare_parameters_from_overrides=True, use_global_arguments=False)
+                         automatically_declare_parameters_from_overrides=True, use_global_arguments=False, **kwargs)
         self.schedule = schedule
+        self._ready = ready
         self.start_s: float | None = None
         self.elapsed_s = 0.0
         self.published = 0
@@ -37,6 +41,9 @@ class SetpointPlayerNode(Node):
         if now <= 0.0 or self._stopped:  # sim time: no /clock received yet
             return
         if self.start_s is None:
+            if not self._ready():
+                self.publish(np.zeros(len(self.schedule.names)))
+                return
             self.start_s = now
         self.elapsed_s = now - self.start_s
         values = self.schedule.at(self.elapsed_s) if not self.schedule.finished(self.elapsed_s) \
