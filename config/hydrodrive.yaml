@@ -22,6 +22,19 @@
     engine:
       idle_rpm: 740.0
       max_rpm: 2500.0
+    can_map:                      # CAN map: DBC file and the names in it (see README "CAN map")
+      dbc_file: ""                # empty: the package's config/hydrodrive.dbc
+      engine_message: EEC1        # SAE J1939 EEC1, 0x0CF00400
+      engine_speed_signal: EngSpeed
+      encoder_messages: [WheelEncoder1, WheelEncoder2, WheelEncoder3, WheelEncoder4]
+      pulse_count_signal: PulseCount
+      sample_time_signal: SampleTime
+      command_messages: [PumpCommand1, PumpCommand2, PumpCommand3, PumpCommand4]
+      duty_a_signal: DutyA
+      duty_b_signal: DutyB
+      alive_counter_signal: AliveCounter
+      checksum_signal: Checksum
+
 controller:
   ros__parameters:
     mode: closed_loop             # closed_loop (speed control) | open_loop (play open_loop_file)
@@ -35,3 +48,41 @@ controller:
     diagnostics_period: 1.0       # s between /diagnostics messages when nothing changes
     open_loop_file: ""            # experiment CSV (t,u,engine_rpm) from ./run experiment
     open_loop_wheels: [wheel_1, wheel_2, wheel_3, wheel_4]
+can_bridge:
+  ros__parameters:
+    interface: socketcan          # python-can interface; virtual for the in-process demo
+    channel: can0                 # can0 on the vehicle, vcan0 in the vcan tests
+    bitrate: 250000               # bit/s (socketcan: set with `ip link set can0 type can bitrate ...`)
+    command_timeout: 0.3          # s without a new pump command -> neutral frames
+    neutral_period: 0.1           # s between neutral frames while commands are stale
+    stale_timeout: 0.3            # s, encoder / engine data older than this are reported stale
+    speed_window: 0.1             # s of pump-ECU time per wheel speed (the paper's 100 ms sample)
+    max_wheel_speed: 30.0         # m/s, a faster count jump is treated as a counter reset
+    diagnostics_period: 1.0       # s between bus_health / diagnostics messages
+    reconnect_backoff_max: 2.0    # s, longest wait between reconnect attempts
+plant_sim:
+  ros__parameters:
+    interface: socketcan
+    channel: vcan0
+    bitrate: 250000
+    internal_step: 0.01           # s, plant step (sample_time 0.1 s is the model's)
+    encoder_rate: 50.0            # Hz per wheel
+    eec1_rate: 20.0               # Hz
+    command_timeout: 0.3          # s, pump ECU goes neutral without valid commands
+    max_counter_jump: 3           # largest alive-counter step accepted (1 = no lost frame)
+    engine_rpm: 745.0             # rpm, constant engine speed ...
+    engine_profile: [0.0, 745.0]  # ... or [t0, rpm0, t1, rpm1, ...] (s, rpm), linear, held after the end
+    engine_speed_mode: ok         # ok | error | not_available | silent (fault injection)
+    encoder_mode: ok              # ok | silent | frozen (fault injection)
+    noise: true                   # eq. 3 noise
+    seed: -1                      # -1: random
+    initial_gap: 0.0              # sensor place in the backlash gap at start, -1..1
+    effects:                      # hidden effects (all off), see PlantEffects
+      deadzone: 0.0
+      saturation: 1.0
+      reverse_gain_ratio: 1.0
+      rate_limit: 0.0             # u per s, 0 = none
+      extra_delay: 0.0            # s added to every wheel's delay
+    publish_clock: false          # true: publish /clock, others use_sim_time
+    time_scale: 1.0               # sim s per wall s (needs publish_clock)
+    diagnostics_period: 1.0

@@ -8,6 +8,7 @@
 | /hydrodrive/engine_speed | sensor_msgs/JointState | sensor data | name ["engine"], velocity [rev/s]; NaN = no valid engine speed (J1939 error / not available) |
 | /hydrodrive/pump_command | sensor_msgs/JointState | reliable, depth 10 | effort[i] = pump command u in [-1, 1] |
 | /hydrodrive/wheel_state | diagnostic_msgs/DiagnosticArray | reliable, depth 10 | one status per wheel: mode, beta, speed_estimate, u, setpoint |
+| /hydrodrive/true_speed | sensor_msgs/JointState | sensor data | plant_sim only: velocity[i] = true signed speed m/s, position[i] = wheel position m, effort[i] = u the pump ECU applies |
 | /hydrodrive/bus_health | diagnostic_msgs/DiagnosticArray | reliable, depth 10 | frames/s, drops, errors, reconnects |
 | /diagnostics | diagnostic_msgs/DiagnosticArray | reliable, depth 10 | health of every node |
 """
@@ -23,6 +24,7 @@ ENGINE_SPEED = f"{NAMESPACE}/engine_speed"
 PUMP_COMMAND = f"{NAMESPACE}/pump_command"
 WHEEL_STATE = f"{NAMESPACE}/wheel_state"
 BUS_HEALTH = f"{NAMESPACE}/bus_health"
+TRUE_SPEED = f"{NAMESPACE}/true_speed"
 DIAGNOSTICS = "/diagnostics"
 ENGINE_JOINT = "engine"
 

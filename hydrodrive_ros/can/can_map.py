@@ -1,0 +1,316 @@
+"""The CAN map: a DBC file (cantools) plus the names of the messages and signals the nodes use.
+
+A vehicle with another CAN map changes ``config/hydrodrive.dbc`` and the names in
+``CanMapConfig`` (ROS parameters ``can_map.*``), not code. Frames on the map:
+
+* engine speed: SAE J1939 EEC1 (PGN 61444), SPN 190, 0.125 rpm/bit; raw 0xFE00-0xFEFF is an
+  error indicator, 0xFF00-0xFFFF "not available" (and 0xFB00-0xFDFF reserved): all three
+  mean *no valid engine speed* and are never turned into a number;
+* one encoder frame per wheel: rolling pulse count and the pump ECU's rolling sample time;
+* one command frame per pump: the two 8-bit solenoid duties (A forward, B reverse).
+
+Encoder and command frames carry a 4-bit alive counter and an 8-bit checksum (CRC-8
+SAE-J1850 over the other data bytes and the 29-bit id). Unknown ids decode to ``None``; a
+known id with the wrong length or a bad checksum raises ``FrameDropped``, never decodes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import can
+import cantools
+
+from hydrodrive_ros.parameters import ParameterError
+
+ENGINE_ERROR = range(0xFE00, 0xFF00)  # SPN 190 raw: error indicator
+ENGINE_NOT_AVAILABLE = range(0xFF00, 0x10000)  # SPN 190 raw: not available
+ENGINE_MAX_VALID = 0xFAFF  # J1939 2-byte parameters: 0xFB00-0xFDFF are reserved
+
+KIND_ENGINE = "engine"
+KIND_ENCODER = "encoder"
+KIND_COMMAND = "command"
+
+
+def _crc8_table() -> list[int]:
+    table = []
+    for byte in range(256):
+        crc = byte
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+        table.append(crc)
+    return table
+
+
+_CRC8 = _crc8_table()
+
+
+def crc8_j1850(data: bytes | bytearray, crc: int = 0xFF) -> int:
+    """CRC-8/SAE-J1850: poly 0x1D, init 0xFF, no reflection, xor-out 0xFF."""
+    for byte in data:
+        crc = _CRC8[crc ^ byte]
+    return crc ^ 0xFF
+
+
+def package_file(*parts: str) -> Path:
+    """A file of the package's ``config`` (source tree or colcon ``share/hydrodrive_ros``)."""
+    here = Path(__file__).resolve()
+    candidates = [here.parents[2].joinpath(*parts)]
+    candidates += [p.joinpath("share", "hydrodrive_ros", *parts) for p in here.parents]
+    for path in candidates:
+        if path.is_file():
+            return path
+    try:  # an install without the source tree next to it
+        from ament_index_python.packages import get_package_share_directory
+
+        return Path(get_package_share_directory("hydrodrive_ros")).joinpath(*parts)
+    except Exception:
+        return candidates[0]
+
+
+def default_dbc() -> Path:
+    return package_file("config", "hydrodrive.dbc")
+
+
+@dataclass(frozen=True)
+class CanMapConfig:
+    """Which DBC file and which of its messages/signals carry what (ROS parameters ``can_map.*``).
+
+    ``dbc_file`` empty means the package's ``config/hydrodrive.dbc``. ``encoder_messages``
+    and ``command_messages`` list one message per wheel / pump, in wheel order.
+    """
+
+    dbc_file: str = ""
+    engine_message: str = "EEC1"
+    engine_speed_signal: str = "EngSpeed"
+    encoder_messages: tuple[str, ...] = ("WheelEncoder1", "WheelEncoder2", "WheelEncoder3", "WheelEncoder4")
+    pulse_count_signal: str = "PulseCount"
+    sample_time_signal: str = "SampleTime"
+    command_messages: tuple[str, ...] = ("PumpCommand1", "PumpCommand2", "PumpCommand3", "PumpCommand4")
+    duty_a_signal: str = "DutyA"
+    duty_b_signal: str = "DutyB"
+    alive_counter_signal: str = "AliveCounter"
+    checksum_signal: str = "Checksum"
+
+    @property
+    def dbc_path(self) -> Path:
+        return Path(self.dbc_file) if self.dbc_file else default_dbc()
+
+
+class FrameDropped(Exception):
+    """A frame with a known id that must not be decoded (``reason``: "length" or "checksum")."""
+
+    def __init__(self, reason: str, kind: str, index: int, frame_id: int) -> None:
+        super().__init__(f"{reason}: frame 0x{frame_id:X} ({kind} {index})")
+        self.reason, self.kind, self.index, self.frame_id = reason, kind, index, frame_id
+
+
+@dataclass(frozen=True)
+class EngineSpeed:
+    """Decoded EEC1: ``rpm`` is None unless ``status`` is "ok" (error / not_available / reserved)."""
+
+    rpm: float | None
+    status: str
+    raw: int
+
+    @property
+    def valid(self) -> bool:
+        return self.rpm is not None
+
+    @property
+    def rev_s(self) -> float:
+        """Engine speed in rev/s, NaN when there is no valid engine speed."""
+        return self.rpm / 60.0 if self.rpm is not None else math.nan
+
+
+@dataclass(frozen=True)
+class EncoderFrame:
+    """Decoded encoder frame of wheel ``index``: rolling pulse count and ECU sample time (ms)."""
+
+    index: int
+    count: int
+    sample_time_ms: int
+    alive: int
+
+
+@dataclass(frozen=True)
+class CommandFrame:
+    """Decoded pump command of pump ``index``: solenoid duties 0..255 and alive counter."""
+
+    index: int
+    duty_a: int
+    duty_b: int
+    alive: int
+
+
+def engine_speed_from_raw(raw: int, scale: float = 0.125, offset: float = 0.0) -> EngineSpeed:
+    """SPN 190 raw value to engine speed; J1939 error / not-available ranges give no number."""
+    if raw in ENGINE_NOT_AVAILABLE:
+        return EngineSpeed(None, "not_available", raw)
+    if raw in ENGINE_ERROR:
+        return EngineSpeed(None, "error", raw)
+    if raw > ENGINE_MAX_VALID:
+        return EngineSpeed(None, "reserved", raw)
+    return EngineSpeed(raw * scale + offset, "ok", raw)
+
+
+@dataclass
+class _Entry:
+    kind: str
+    index: int
+    message: cantools.database.Message
+    padding: bytes = b""
+    checksum_byte: int | None = None
+    names: dict[str, str] = field(default_factory=dict)
+
+
+class CanMap:
+    """Frame codec for one DBC file and one ``CanMapConfig``."""
+
+    def __init__(self, config: CanMapConfig | None = None) -> None:
+        self.config = config = config or CanMapConfig()
+        path = config.dbc_path
+        try:
+            self.db = cantools.database.load_file(str(path), strict=True)
+        except FileNotFoundError as exc:
+            raise ParameterError(f"can_map.dbc_file: {path}: file not found") from exc
+        except Exception as exc:  # cantools raises several parser errors
+            raise ParameterError(f"can_map.dbc_file: {path}: not a valid DBC file: {exc}") from exc
+        self._by_id: dict[int, _Entry] = {}
+        self.engine = self._add(KIND_ENGINE, 0, config.engine_message, [config.engine_speed_signal], False)
+        self.encoders = [self._add(KIND_ENCODER, i, name, [config.pulse_count_signal, config.sample_time_signal],
+                                   True) for i, name in enumerate(config.encoder_messages)]
+        self.commands = [self._add(KIND_COMMAND, i, name, [config.duty_a_signal, config.duty_b_signal], True)
+                         for i, name in enumerate(config.command_messages)]
+        speed = self.engine.message.get_signal_by_name(config.engine_speed_signal)
+        self._engine_scale, self._engine_offset = float(speed.scale), float(speed.offset)
+
+    # ---- construction -------------------------------------------------------------------
+    def _add(self, kind: str, index: int, name: str, signals: Sequence[str], protected: bool) -> _Entry:
+        try:
+            message = self.db.get_message_by_name(name)
+        except KeyError as exc:
+            raise ParameterError(f"can_map: message {name!r} is not in {self.config.dbc_path}") from exc
+        if protected:
+            signals = [*signals, self.config.alive_counter_signal, self.config.checksum_signal]
+        names = {s.name for s in message.signals}
+        for signal in signals:
+            if signal not in names:
+                raise ParameterError(f"can_map: message {name} has no signal {signal!r} "
+                                     f"(it has: {', '.join(sorted(names))})")
+        if message.frame_id in self._by_id:
+            raise ParameterError(f"can_map: message {name} is configured twice")
+        entry = _Entry(kind, index, message, padding=self._padding(message))
+        if protected:
+            checksum = message.get_signal_by_name(self.config.checksum_signal)
+            if checksum.length != 8 or checksum.start % 8 or checksum.byte_order != "little_endian":
+                raise ParameterError(f"can_map: {name}.{checksum.name} must be one whole byte")
+            entry.checksum_byte = checksum.start // 8
+        self._by_id[message.frame_id] = entry
+        return entry
+
+    @staticmethod
+    def _padding(message: cantools.database.Message) -> bytes:
+        """Bits no signal uses; J1939 sends them as 1 ("not available")."""
+        full = {s.name: (-1 if s.is_signed else (1 << s.length) - 1) for s in message.signals}
+        used = message.encode(full, scaling=False, strict=False)
+        return bytes(~b & 0xFF for b in used)
+
+    @property
+    def frame_ids(self) -> set[int]:
+        return set(self._by_id)
+
+    def is_known(self, frame_id: int) -> bool:
+        return frame_id in self._by_id
+
+    def kind_of(self, frame_id: int) -> str | None:
+        entry = self._by_id.get(frame_id)
+        return entry.kind if entry else None
+
+    # ---- checksum --------------------------------------------------------------------------
+    @staticmethod
+    def checksum(frame_id: int, data: bytes | bytearray, checksum_byte: int) -> int:
+        """CRC-8 SAE-J1850 over the data bytes except ``checksum_byte``, then the id (4 bytes LE)."""
+        crc = crc8_j1850(data[:checksum_byte])
+        crc = crc8_j1850(data[checksum_byte + 1:], crc ^ 0xFF)
+        return crc8_j1850(frame_id.to_bytes(4, "little"), crc ^ 0xFF)
+
+    # ---- decode ----------------------------------------------------------------------------
+    def decode(self, frame_id: int, data: bytes | bytearray) -> EngineSpeed | EncoderFrame | CommandFrame | None:
+        """Decode one frame; None for an id not on the map; FrameDropped for a bad frame."""
+        entry = self._by_id.get(frame_id)
+        if entry is None:
+            return None
+        message = entry.message
+        if len(data) != message.length:
+            raise FrameDropped("length", entry.kind, entry.index, frame_id)
+        if entry.checksum_byte is not None and data[entry.checksum_byte] != self.checksum(
+                frame_id, data, entry.checksum_byte):
+            raise FrameDropped("checksum", entry.kind, entry.index, frame_id)
+        raw = message.decode(bytes(data), decode_choices=False, scaling=False)
+        c = self.config
+        if entry.kind == KIND_ENGINE:
+            return engine_speed_from_raw(int(raw[c.engine_speed_signal]), self._engine_scale, self._engine_offset)
+        alive = int(raw[c.alive_counter_signal])
+        if entry.kind == KIND_ENCODER:
+            return EncoderFrame(entry.index, int(raw[c.pulse_count_signal]), int(raw[c.sample_time_signal]), alive)
+        return CommandFrame(entry.index, int(raw[c.duty_a_signal]), int(raw[c.duty_b_signal]), alive)
+
+    def decode_message(self, msg: can.Message) -> EngineSpeed | EncoderFrame | CommandFrame | None:
+        return self.decode(msg.arbitration_id, msg.data)
+
+    # ---- encode ----------------------------------------------------------------------------
+    def _frame(self, entry: _Entry, raw: dict[str, int], timestamp: float = 0.0) -> can.Message:
+        message = entry.message
+        full = {s.name: raw.get(s.name, -1 if s.is_signed else (1 << s.length) - 1) for s in message.signals}
+        data = bytearray(message.encode(full, scaling=False, strict=False))
+        for i, pad in enumerate(entry.padding):
+            data[i] |= pad
+        if entry.checksum_byte is not None:
+            data[entry.checksum_byte] = self.checksum(message.frame_id, data, entry.checksum_byte)
+        return can.Message(arbitration_id=message.frame_id, data=data, is_extended_id=message.is_extended_frame,
+                           timestamp=timestamp)
+
+    def encode_engine_speed(self, rpm: float | None, status: str = "ok", timestamp: float = 0.0) -> can.Message:
+        """EEC1 frame: ``rpm`` for status "ok"; "error" sends 0xFE00, "not_available" 0xFFFF."""
+        if status == "error":
+            raw = ENGINE_ERROR.start
+        elif status == "not_available" or rpm is None or not math.isfinite(rpm):
+            raw = ENGINE_NOT_AVAILABLE.stop - 1
+        elif status == "ok":
+            raw = min(max(round((rpm - self._engine_offset) / self._engine_scale), 0), ENGINE_MAX_VALID)
+        else:
+            raise ValueError(f"unknown engine speed status {status!r}")
+        return self._frame(self.engine, {self.config.engine_speed_signal: raw}, timestamp)
+
+    def encode_encoder(self, index: int, count: int, sample_time_ms: int, alive: int,
+                       timestamp: float = 0.0) -> can.Message:
+        """Encoder frame of wheel ``index`` (count and sample time are taken modulo their width)."""
+        entry = self.encoders[index]
+        c = self.config
+        return self._frame(entry, {
+            c.pulse_count_signal: int(count) % self._span(entry, c.pulse_count_signal),
+            c.sample_time_signal: int(sample_time_ms) % self._span(entry, c.sample_time_signal),
+            c.alive_counter_signal: int(alive) % self._span(entry, c.alive_counter_signal),
+        }, timestamp)
+
+    def encode_command(self, index: int, duty_a: int, duty_b: int, alive: int, timestamp: float = 0.0) -> can.Message:
+        """Command frame of pump ``index``; both solenoids energised is refused (ValueError)."""
+        if duty_a and duty_b:
+            raise ValueError(f"pump {index}: both solenoids energised ({duty_a}, {duty_b})")
+        entry = self.commands[index]
+        c = self.config
+        return self._frame(entry, {c.duty_a_signal: int(duty_a), c.duty_b_signal: int(duty_b),
+                                   c.alive_counter_signal: int(alive) % self._span(entry, c.alive_counter_signal)},
+                           timestamp)
+
+    def _span(self, entry: _Entry, signal: str) -> int:
+        return 1 << entry.message.get_signal_by_name(signal).length
+
+    def counter_span(self, kind: str, signal: str) -> int:
+        """Number of values of a rolling signal (e.g. 65536 for a 16-bit pulse count)."""
+        entries = self.encoders if kind == KIND_ENCODER else self.commands
+        return self._span(entries[0], signal)

@@ -1,0 +1,168 @@
+"""Declaring node parameters with descriptors and ranges, and turning bad values into one line.
+
+``Spec`` describes one parameter (default, range or choices, read-only); ``declare`` declares
+a list of them on a node and returns their values, raising ``ParameterError`` with the
+parameter name and the allowed range for a bad value from YAML or the command line.
+``check_changes`` validates ``ros2 param set`` changes for an on-set-parameters callback.
+``declare_system`` declares the shared ``/**`` parameters of config/hydrodrive.yaml (sample
+time, wheels, encoder) and returns the core's SystemConfig.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from hydrodrive_ros.can.can_map import CanMapConfig, package_file
+from hydrodrive_ros.parameters import (
+    EncoderParams,
+    ParameterError,
+    SystemConfig,
+    WheelParams,
+    load_system,
+    system_from_mapping,
+)
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One parameter: ``lo``/``hi`` bound numbers (inclusive), ``choices`` bound strings."""
+
+    name: str
+    default: Any
+    description: str
+    lo: float | None = None
+    hi: float | None = None
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+
+    def allowed(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(self.choices)
+        if self.lo is not None or self.hi is not None:
+            return f"[{self.lo:g}, {self.hi:g}]"
+        return f"a value of type {self.type_name}"
+
+    @property
+    def type_name(self) -> str:
+        if isinstance(self.default, Parameter.Type):
+            return self.default.name.lower()
+        return type(self.default).__name__
+
+    def descriptor(self) -> ParameterDescriptor:
+        d = ParameterDescriptor(description=f"{self.description} ({self.allowed()})", read_only=self.read_only)
+        if self.lo is not None and isinstance(self.default, bool):
+            pass
+        elif self.lo is not None and isinstance(self.default, int):
+            d.integer_range = [IntegerRange(from_value=int(self.lo), to_value=int(self.hi), step=1)]
+        elif self.lo is not None and isinstance(self.default, float) and math.isfinite(self.hi):
+            d.floating_point_range = [FloatingPointRange(from_value=float(self.lo), to_value=float(self.hi), step=0.0)]
+        return d
+
+    def check(self, value: Any) -> str | None:
+        """None if ``value`` is allowed, else the reason (names the parameter and the range)."""
+        if self.choices and value not in self.choices:
+            return f"{self.name}: {value!r} is not {self.allowed()}"
+        if self.lo is not None and not isinstance(value, (bool, str, list, tuple)):
+            if not (self.lo <= value <= self.hi) or (isinstance(value, float) and math.isnan(value)):
+                return f"{self.name}: {value!r} is outside the allowed range {self.allowed()}"
+        return None
+
+
+def declare(node: Node, specs: Iterable[Spec]) -> dict[str, Any]:
+    """Declare ``specs`` on ``node``; ParameterError (one line) for a value not allowed."""
+    values = {}
+    for spec in specs:
+        try:
+            value = node.declare_parameter(spec.name, spec.default, spec.descriptor()).value
+        except ParameterException as exc:
+            raise ParameterError(f"{node.get_name()}: parameter {spec.name}: {_reason(exc)}; "
+                                 f"allowed: {spec.allowed()}") from None
+        problem = spec.check(value)
+        if problem:
+            raise ParameterError(f"{node.get_name()}: parameter {problem}")
+        values[spec.name] = value
+    return values
+
+
+def _reason(exc: ParameterException) -> str:
+    text = str(exc)
+    if "expecting type" in text:
+        return text.split(":")[0].replace("Trying to set", "cannot set")
+    return text.split("Reason: ")[-1].rsplit(":", 1)[0]
+
+
+def check_changes(specs: dict[str, Spec], params: Sequence[Parameter]) -> SetParametersResult:
+    """Validate a run-time change against ``specs`` (read-only ones are refused by rclpy itself)."""
+    for param in params:
+        spec = specs.get(param.name)
+        if spec is None:
+            continue
+        problem = spec.check(param.value)
+        if problem:
+            return SetParametersResult(successful=False, reason=problem)
+    return SetParametersResult(successful=True)
+
+
+def default_system() -> SystemConfig:
+    """The package's config/hydrodrive.yaml (source tree or installed share), for defaults."""
+    return load_system(package_file("config", "hydrodrive.yaml"))
+
+
+def declare_system(node: Node) -> SystemConfig:
+    """Declare sample_time, wheel_names, <wheel>.{K,a,backlash,delay,k_noise}, encoder.*; validate."""
+    base = default_system()
+    values = declare(node, [
+        Spec("sample_time", base.sample_time, "controller period and model sample time, s", 0.001, 10.0,
+             read_only=True),
+        Spec("wheel_names", base.wheel_names, "wheel names, in pump / encoder-frame order", read_only=True),
+    ])
+    names = list(values["wheel_names"])
+    data: dict[str, Any] = {"sample_time": values["sample_time"], "wheel_names": names}
+    template = base.wheel_list[0]
+    for name in names:
+        wheel = base.wheels.get(name, template)
+        specs = [Spec(f"{name}.{key}", float(getattr(wheel, key)), f"{name} {key} (Table 1)",
+                      bound.lo, bound.hi, read_only=True) for key, bound in WheelParams.BOUNDS.items()]
+        data[name] = {s.name.split(".", 1)[1]: v for s, v in zip(specs, declare(node, specs).values(), strict=True)}
+    enc = EncoderParams.BOUNDS
+    encoder = declare(node, [
+        Spec("encoder.pulses_per_rev", float(base.encoder.pulses_per_rev), "encoder pulses per wheel rev",
+             enc["pulses_per_rev"].lo, enc["pulses_per_rev"].hi, read_only=True),
+        Spec("encoder.wheel_circumference", float(base.encoder.wheel_circumference), "m per wheel rev",
+             0.001, enc["wheel_circumference"].hi, read_only=True),
+    ])
+    data["encoder"] = {k.split(".", 1)[1]: v for k, v in encoder.items()}
+    try:
+        return system_from_mapping(data, node.get_name())
+    except ParameterError as exc:
+        raise ParameterError(f"parameter {exc}") from None
+
+
+def declare_can_map(node: Node, n_wheels: int) -> CanMapConfig:
+    """Declare ``can_map.*`` (DBC path, message and signal names) and return the CanMapConfig."""
+    d = CanMapConfig()
+    specs = [Spec("can_map.dbc_file", d.dbc_file, "DBC file; empty: the package's config/hydrodrive.dbc",
+                  read_only=True)]
+    for key in ("engine_message", "engine_speed_signal", "pulse_count_signal", "sample_time_signal",
+                "duty_a_signal", "duty_b_signal", "alive_counter_signal", "checksum_signal"):
+        specs.append(Spec(f"can_map.{key}", getattr(d, key), f"DBC name of the {key.replace('_', ' ')}",
+                          read_only=True))
+    specs.append(Spec("can_map.encoder_messages", list(d.encoder_messages), "encoder message per wheel",
+                      read_only=True))
+    specs.append(Spec("can_map.command_messages", list(d.command_messages), "pump command message per wheel",
+                      read_only=True))
+    values = {k.split(".", 1)[1]: v for k, v in declare(node, specs).items()}
+    for key in ("encoder_messages", "command_messages"):
+        values[key] = tuple(values[key])
+        if len(values[key]) != n_wheels:
+            raise ParameterError(f"{node.get_name()}: parameter can_map.{key}: {len(values[key])} names "
+                                 f"for {n_wheels} wheels")
+    return CanMapConfig(**values)

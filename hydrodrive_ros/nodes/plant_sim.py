@@ -1,0 +1,300 @@
+"""plant_sim: the simulated tractor on the CAN bus (pump ECU, four wheels, engine ECU).
+
+A simulation thread advances hydrodrive_ros.can.tractor.TractorSim (the core Plant at
+``internal_step`` s, Table 1 values of config/hydrodrive.yaml) in real time, or ``time_scale``
+times faster when ``publish_clock`` is true: then it publishes /clock (rosgraph_msgs/Clock)
+and the other nodes run with use_sim_time. Each step it reads the command frames (the pump
+ECU goes neutral after ``command_timeout`` s without valid commands, or at once on a bad
+checksum, length or alive counter), and it emits the encoder frames (``encoder_rate`` Hz) and
+EEC1 (``eec1_rate`` Hz) with the pump-ECU sample time in simulation time.
+
+The true signed wheel speeds (velocity, m/s), positions (m) and the commands the pump ECU
+applies (effort, u) go to topics.TRUE_SPEED at the encoder rate. Hidden effects (``effects.*``)
+and fault modes (``engine_speed_mode``, ``encoder_mode``) are parameters; effects, engine and
+fault modes can be changed at run time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import threading
+import time
+from typing import Any
+
+import can
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from hydrodrive_ros.can.bus_stats import BusStats
+from hydrodrive_ros.can.can_map import CanMap
+from hydrodrive_ros.can.connection import BusConnection, BusFactory, make_bus_factory
+from hydrodrive_ros.can.tractor import ENCODER_MODES, ENGINE_MODES, MAX_RPM, EngineProfile, TractorSim
+from hydrodrive_ros.nodes import topics
+from hydrodrive_ros.nodes.can_bridge import INTERFACES
+from hydrodrive_ros.nodes.node_parameters import Spec, check_changes, declare, declare_can_map, declare_system
+from hydrodrive_ros.parameters import ParameterError, PlantEffects
+from hydrodrive_ros.plant import Plant
+
+TRUE_SPEED = topics.TRUE_SPEED
+CLOCK_TOPIC = "/clock"
+CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+MAX_LAG = 0.25  # s of wall time behind schedule after which the simulation slips instead of catching up
+
+SPECS = [
+    Spec("interface", "socketcan", "python-can interface", choices=INTERFACES, read_only=True),
+    Spec("channel", "vcan0", "CAN channel", read_only=True),
+    Spec("bitrate", 250000, "bit/s, for interfaces that set it", 10000, 1000000, read_only=True),
+    Spec("internal_step", 0.01, "s, plant integration step", 0.0005, 0.1, read_only=True),
+    Spec("encoder_rate", 50.0, "Hz, encoder frames per wheel", 1.0, 1000.0, read_only=True),
+    Spec("eec1_rate", 20.0, "Hz, EEC1 frames", 1.0, 1000.0, read_only=True),
+    Spec("command_timeout", 0.3, "s without valid commands before the pump ECU goes neutral", 0.02, 5.0),
+    Spec("max_counter_jump", 3, "largest alive-counter step the pump ECU accepts", 1, 15),
+    Spec("engine_rpm", 745.0, "rpm, constant engine speed (when engine_profile is empty)", 0.0, MAX_RPM),
+    Spec("engine_profile", Parameter.Type.DOUBLE_ARRAY, "[t0, rpm0, t1, rpm1, ...] over sim time, s and rpm"),
+    Spec("engine_speed_mode", "ok", "EEC1 content (fault injection)", choices=ENGINE_MODES),
+    Spec("encoder_mode", "ok", "encoder frames (fault injection)", choices=ENCODER_MODES),
+    Spec("noise", True, "eq. 3 encoder noise on", read_only=True),
+    Spec("seed", -1, "noise seed, -1 for a random one", -1, 2**31 - 1, read_only=True),
+    Spec("initial_gap", 0.0, "sensor place in the backlash gap at start, -1..1", -1.0, 1.0, read_only=True),
+    Spec("effects.deadzone", 0.0, "solenoid dead band half-width, command units", 0.0, 0.99),
+    Spec("effects.saturation", 1.0, "largest effective |u|", 0.01, 1.0),
+    Spec("effects.reverse_gain_ratio", 1.0, "reverse / forward flow gain", 0.01, 5.0),
+    Spec("effects.rate_limit", 0.0, "swashplate slew limit, u per s (0: none)", 0.0, 1e6),
+    Spec("effects.extra_delay", 0.0, "s of transport delay added to every wheel's delay", 0.0, 1.5, read_only=True),
+    Spec("publish_clock", False, "publish /clock and run on simulation time", read_only=True),
+    Spec("time_scale", 1.0, "simulated s per wall s (with publish_clock)", 0.1, 100.0, read_only=True),
+    Spec("diagnostics_period", 1.0, "s between diagnostics messages", 0.05, 60.0, read_only=True),
+]
+
+
+def effects_from(values: dict[str, Any]) -> PlantEffects:
+    rate = values["effects.rate_limit"]
+    return PlantEffects(deadzone=values["effects.deadzone"], saturation=values["effects.saturation"],
+                        reverse_gain_ratio=values["effects.reverse_gain_ratio"],
+                        rate_limit=rate if rate > 0.0 else math.inf)
+
+
+class PlantSimNode(Node):
+    """The simulator; ``bus`` / ``bus_factory`` replace the configured interface (see CanBridgeNode).
+
+    ``start=False`` builds everything but does not start the simulation thread: a test then
+    drives it with ``step_once()``.
+    """
+
+    def __init__(self, *, bus: can.BusABC | None = None, bus_factory: BusFactory | None = None,
+                 node_name: str = "plant_sim", start: bool = True, **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.system = declare_system(self)
+        self.wheel_names = self.system.wheel_names
+        n = len(self.wheel_names)
+        self.can_map = CanMap(declare_can_map(self, n))
+        self.specs = {s.name: s for s in SPECS}
+        self.p = declare(self, SPECS)
+        if not self.p["publish_clock"] and self.p["time_scale"] != 1.0:
+            raise ParameterError(f"{node_name}: parameter time_scale: {self.p['time_scale']} needs "
+                                 "publish_clock: true (without /clock the simulation runs in real time)")
+        if self.p["publish_clock"] and self.get_parameter("use_sim_time").value:
+            raise ParameterError(f"{node_name}: parameter use_sim_time: must be false when publish_clock is true")
+        engine = EngineProfile.from_flat(self.p["engine_rpm"], self.p["engine_profile"])
+        self.effects = effects_from(self.p)
+        extra = self.p["effects.extra_delay"]
+        wheels = [dataclasses.replace(w, delay=w.delay + extra) for w in self.system.wheel_list]
+        seed = None if self.p["seed"] < 0 else self.p["seed"]
+        plant = Plant(wheels, self.p["internal_step"], sample_time=self.system.sample_time,
+                      encoder=self.system.encoder, effects=self.effects, noise=self.p["noise"], rng=seed,
+                      initial_gap=self.p["initial_gap"])
+        self.stats = BusStats()
+        self.sim = TractorSim(plant, self.can_map, encoder_period=1.0 / self.p["encoder_rate"],
+                              eec1_period=1.0 / self.p["eec1_rate"], command_timeout=self.p["command_timeout"],
+                              max_counter_jump=self.p["max_counter_jump"], engine=engine, stats=self.stats)
+        self.sim.engine_mode, self.sim.encoder_mode = self.p["engine_speed_mode"], self.p["encoder_mode"]
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        if bus is not None:
+            factory, owns = (lambda: bus), False
+        else:
+            factory = bus_factory or make_bus_factory(self.p["interface"], self.p["channel"], self.p["bitrate"])
+            owns = True
+        self.hardware_id = f"{self.p['interface']}:{self.p['channel']}"
+        self.connection = BusConnection(factory, self.stats, on_state=self._on_bus_state, owns_bus=owns)
+        self.pub_true = self.create_publisher(JointState, TRUE_SPEED, topics.MEASUREMENTS_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.STATE_QOS)
+        self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS) if self.p["publish_clock"] else None
+        self.create_timer(self.p["diagnostics_period"], self._publish_diagnostics)
+        self.overruns = 0
+        self.real_time_factor = 0.0
+        self._lock = threading.Lock()  # plant state vs run-time parameter changes
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=f"{node_name}-sim", daemon=True)
+        if not self.connection.open():
+            self.get_logger().warn(f"CAN {self.hardware_id} not available ({self.connection.last_error}); retrying")
+        if start:
+            self._thread.start()
+
+    # ---- parameters --------------------------------------------------------------------------
+    def _on_set_parameters(self, params: list[Parameter]):
+        result = check_changes(self.specs, params)
+        if not result.successful:
+            return result
+        values = dict(self.p)
+        values.update({p.name: p.value for p in params if p.name in self.p})
+        try:
+            engine = EngineProfile.from_flat(values["engine_rpm"], values["engine_profile"])
+            effects = effects_from(values)
+        except (ParameterError, ValueError) as exc:
+            result.successful, result.reason = False, str(exc)
+            return result
+        with self._lock:
+            self.p = values
+            self.sim.engine = engine
+            self.sim.engine_mode, self.sim.encoder_mode = values["engine_speed_mode"], values["encoder_mode"]
+            self.sim.ecu.timeout = values["command_timeout"]
+            self.sim.ecu.max_counter_jump = values["max_counter_jump"]
+            pump = self.sim.plant.pump
+            pump.effects, pump.max_step = effects, effects.rate_limit * self.sim.dt
+        return result
+
+    def _on_bus_state(self, up: bool, reason: str) -> None:
+        if up:
+            if self.stats.counts["reconnects"]:
+                self.get_logger().info(f"CAN {self.hardware_id} reconnected")
+        else:
+            self.get_logger().error(f"CAN {self.hardware_id} down: {reason}; reconnecting")
+
+    # ---- simulation --------------------------------------------------------------------------
+    def step_once(self) -> None:
+        """Read the waiting frames, advance one internal step, send the frames due, publish."""
+        while True:
+            msg = self.connection.recv(0.0)
+            if msg is None:
+                break
+            self.sim.receive(msg)
+        if not self.connection.up:
+            self.connection.poll_reconnect()
+        with self._lock:
+            frames = self.sim.step(time.time())
+            encoder_due = self.sim.steps % self.sim.encoder_every == 0
+        for frame in frames:
+            self.connection.send(frame)
+        stamp = None
+        if self.pub_clock is not None:
+            stamp = Time(nanoseconds=round(self.sim.t * 1e9)).to_msg()
+            self.pub_clock.publish(Clock(clock=stamp))
+        if encoder_due:
+            self._publish_true_speed(stamp)
+
+    def _publish_true_speed(self, stamp) -> None:
+        msg = JointState()
+        msg.header.stamp = stamp if stamp is not None else self.get_clock().now().to_msg()
+        msg.name = list(self.wheel_names)
+        msg.position = [float(x) for x in self.sim.trace.position]
+        msg.velocity = [float(x) for x in self.sim.trace.speed]
+        msg.effort = [float(x) for x in self.sim.u]
+        self.pub_true.publish(msg)
+
+    def _run(self) -> None:
+        """Pace ``step_once`` to wall time (scaled); slip rather than burst when far behind."""
+        period = self.sim.dt / self.p["time_scale"]
+        start = time.monotonic()
+        base_steps = self.sim.steps
+        rtf_mark = (start, self.sim.t)
+        while not self._stop.is_set():
+            due = start + (self.sim.steps + 1 - base_steps) * period
+            now = time.monotonic()
+            if due > now:
+                self._stop.wait(due - now)
+                if self._stop.is_set():
+                    break
+            elif now - due > MAX_LAG:
+                self.overruns += 1
+                start, base_steps = now, self.sim.steps
+            try:
+                self.step_once()
+            except Exception as exc:
+                if self._stop.is_set() or not rclpy.ok(context=self.context):
+                    return
+                self.get_logger().error(f"simulation step: {exc!r}", throttle_duration_sec=5.0)
+            if now - rtf_mark[0] >= 1.0:
+                self.real_time_factor = (self.sim.t - rtf_mark[1]) / (now - rtf_mark[0])
+                rtf_mark = (now, self.sim.t)
+
+    # ---- diagnostics -------------------------------------------------------------------------
+    def diagnostics(self) -> list[DiagnosticStatus]:
+        self.stats.rate()
+        snap = self.stats.snapshot()
+        bus = DiagnosticStatus(name=f"{self.get_name()}: bus", hardware_id=self.hardware_id)
+        bus.level = DiagnosticStatus.OK if self.connection.up else DiagnosticStatus.ERROR
+        bus.message = f"up, {snap['frames_per_s']:.0f} frames/s received" if self.connection.up else \
+            f"down ({self.connection.last_error}); reconnecting"
+        bus.values = [KeyValue(key=k, value=str(v)) for k, v in snap.items()]
+        ecu = DiagnosticStatus(name=f"{self.get_name()}: pump ECU", hardware_id=self.hardware_id)
+        states = self.sim.ecu.pumps
+        neutral = [name for name, s in zip(self.wheel_names, states, strict=True) if s.status != "ok"]
+        ecu.level = DiagnosticStatus.WARN if neutral else DiagnosticStatus.OK
+        ecu.message = f"neutral: {', '.join(neutral)}" if neutral else "commands valid"
+        ecu.values = []
+        for name, s in zip(self.wheel_names, states, strict=True):
+            ecu.values += [KeyValue(key=f"{name}.status", value=s.status),
+                           KeyValue(key=f"{name}.u", value=f"{s.u:.3f}"),
+                           KeyValue(key=f"{name}.accepted", value=str(s.accepted)),
+                           KeyValue(key=f"{name}.rejected", value=str(s.rejected))]
+        sim = DiagnosticStatus(name=f"{self.get_name()}: simulation", level=DiagnosticStatus.OK,
+                               message=f"t = {self.sim.t:.2f} s, x{self.real_time_factor:.2f} real time")
+        sim.values = [KeyValue(key="sim_time_s", value=f"{self.sim.t:.3f}"),
+                      KeyValue(key="real_time_factor", value=f"{self.real_time_factor:.3f}"),
+                      KeyValue(key="overruns", value=str(self.overruns)),
+                      KeyValue(key="engine_rpm", value=f"{self.sim.engine.rpm(self.sim.t):.1f}"),
+                      KeyValue(key="engine_speed_mode", value=self.sim.engine_mode),
+                      KeyValue(key="encoder_mode", value=self.sim.encoder_mode)]
+        return [bus, ecu, sim]
+
+    def _publish_diagnostics(self) -> None:
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = self.diagnostics()
+        self.pub_diag.publish(msg)
+
+    # ---- shutdown ------------------------------------------------------------------------------
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=1.0)
+        self.connection.close()
+
+    def destroy_node(self) -> None:
+        self.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console entry ``plant_sim``: simulate until SIGINT/SIGTERM, exit 0."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PlantSimNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except ParameterError as exc:
+        print(f"plant_sim: error: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
