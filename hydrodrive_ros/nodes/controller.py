@@ -235,8 +235,14 @@ class ControllerNode(Node):
             key = (s.level, s.message)
             previous = self._logged.get(s.name)
             if previous != key and (previous is not None or s.level > 0):
-                log = (self.get_logger().info, self.get_logger().warning, self.get_logger().error)[min(s.level, 2)]
-                log(f"{s.name}: {s.message}")
+                # One call site per severity: rclpy refuses a severity change at the same call site.
+                text = f"{s.name}: {s.message}"
+                if s.level >= 2:
+                    self.get_logger().error(text)
+                elif s.level == 1:
+                    self.get_logger().warning(text)
+                else:
+                    self.get_logger().info(text)
             self._logged[s.name] = key
 
     # -- stop --------------------------------------------------------------------------------
