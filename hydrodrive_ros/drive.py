@@ -13,6 +13,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import lfilter
 
+# From this many channels on, FirstOrderLag.run steps rows instead of calling lfilter per pole.
+ROW_RECURSION_MIN_CHANNELS = 64
+
 
 def pole_at(a: np.ndarray | float, dt: float, sample_time: float) -> np.ndarray:
     """The pole of eq. 1 for step ``dt`` s, keeping the time constant of ``a`` at ``sample_time``."""
@@ -41,6 +44,8 @@ class FirstOrderLag:
 
     def run(self, x: np.ndarray) -> np.ndarray:
         """Filter ``x`` of shape (steps, n)."""
+        if x.shape[1] >= ROW_RECURSION_MIN_CHANNELS:
+            return self._run_rows(x)
         unit = np.empty_like(x, dtype=float)
         for a in np.unique(self.a):
             cols = np.flatnonzero(self.a == a)
@@ -49,6 +54,24 @@ class FirstOrderLag:
         if len(x):
             self.state = unit[-1].copy()
         return unit * self.gain
+
+
+    def _run_rows(self, x: np.ndarray) -> np.ndarray:
+        """``run`` as the recursion of ``step``, one whole row (all channels) per sample.
+
+        For many channels this beats lfilter, which walks each column of a (steps, n)
+        array with a stride of n; it also rounds exactly as ``step`` does.
+        """
+        unit = np.empty_like(x, dtype=float)
+        drive = (1.0 - self.a) * x
+        state = self.state
+        for k in range(len(x)):
+            np.multiply(self.a, state, out=unit[k])
+            state = np.add(unit[k], drive[k], out=unit[k])
+        if len(x):
+            self.state = unit[-1].copy()
+        unit *= self.gain
+        return unit
 
 
 class DelayLine:

@@ -17,12 +17,33 @@ def noisy_travel(travel: np.ndarray, k_noise: np.ndarray | float, w: np.ndarray)
     ``w`` is standard Gaussian. The count of a real encoder never runs backwards, so a
     (practically impossible) negative factor counts as no travel.
     """
-    return np.maximum(travel * (1.0 + k_noise * w), 0.0)
+    # travel * (1 + k_noise w) with as few temporary arrays as possible (the same rounding)
+    factor = np.asarray(np.multiply(k_noise, w, dtype=float))
+    factor += 1.0
+    if factor.shape == np.broadcast_shapes(factor.shape, np.shape(travel)):
+        factor *= travel
+    else:
+        factor = factor * travel
+    return np.maximum(factor, 0.0, out=factor)
 
 
 def speed_from_pulses(delta_pulses: np.ndarray | float, dt: float, params: EncoderParams) -> np.ndarray:
     """Unsigned wheel speed (m/s) from the pulses counted over ``dt`` seconds."""
     return np.asarray(delta_pulses, dtype=float) * params.pulse_length / dt
+
+
+def accumulate(start: np.ndarray, increments: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Running sum over axis 0, row by row from ``start``: out[k] = out[k-1] + increments[k].
+
+    The same rounding as adding one sample at a time (``step``); for the wide (steps, n)
+    arrays of the batch simulator a row loop is also faster than cumsum along axis 0, which
+    walks each column with a stride of n. Returns the last row (``start`` if empty).
+    """
+    out = np.empty_like(increments, dtype=float) if out is None else out
+    total = start
+    for k in range(len(increments)):
+        total = np.add(total, increments[k], out=out[k])
+    return np.array(total, dtype=float)
 
 
 class Encoder:
@@ -37,7 +58,9 @@ class Encoder:
 
     def count(self, travel: np.ndarray) -> np.ndarray:
         """Cumulative pulse count (int64) for a cumulative travel in m."""
-        return np.floor(travel / self.params.pulse_length + 1e-9).astype(np.int64)
+        pulses = np.divide(travel, self.params.pulse_length)
+        pulses += 1e-9
+        return np.floor(pulses, out=pulses).astype(np.int64)
 
     def step(self, sensor_travel: np.ndarray, k_noise: np.ndarray, w: np.ndarray) -> np.ndarray:
         """Add one step of sensor travel (m, unsigned); return the cumulative pulse count."""
@@ -46,7 +69,6 @@ class Encoder:
 
     def run(self, sensor_travel: np.ndarray, k_noise: np.ndarray, w: np.ndarray) -> np.ndarray:
         """``step`` for every row of ``sensor_travel`` (time on axis 0)."""
-        total = self.travel + np.cumsum(noisy_travel(sensor_travel, k_noise, w), axis=0)
-        if len(total):
-            self.travel = total[-1].copy()
+        total = noisy_travel(sensor_travel, k_noise, w)
+        self.travel = accumulate(self.travel, total, out=total)
         return self.count(total)

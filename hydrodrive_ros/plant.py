@@ -7,7 +7,7 @@ Chain per wheel (every array has one entry per wheel; batch arrays add time on a
 
 ``step(u, omega)`` holds the command ``u`` and engine speed ``omega`` (rev/s) for one step of
 ``dt`` seconds and returns the state at its end; ``run`` does the same for a whole series at
-numpy speed (lfilter for eq. 1, cumsum for position) and is what analysis and fitting use.
+numpy speed (in cache-sized blocks of time) and is what analysis and fitting use.
 """
 
 from __future__ import annotations
@@ -20,9 +20,13 @@ import numpy as np
 
 from hydrodrive_ros.backlash import play, play_step
 from hydrodrive_ros.drive import DelayLine, FirstOrderLag, pole_at
-from hydrodrive_ros.encoder import Encoder
+from hydrodrive_ros.encoder import Encoder, accumulate
 from hydrodrive_ros.parameters import EncoderParams, PlantEffects, WheelParams
 from hydrodrive_ros.pump import PumpStage
+
+# Plant.run works in blocks of about this many samples (wheels x steps), 1 MB per float array:
+# small enough for the cache and for the allocator to reuse the block temporaries.
+BLOCK_SAMPLES = 131072
 
 
 @dataclass
@@ -98,17 +102,34 @@ class Plant:
         return PlantTrace(speed, self.position.copy(), sensor.copy(), pulses)
 
     def run(self, u: np.ndarray, omega: np.ndarray | float) -> PlantTrace:
-        """``step`` for every row of ``u`` (shape (steps, n)); ``omega`` broadcasts to it."""
+        """``step`` for every row of ``u`` (shape (steps, n)); ``omega`` broadcasts to it.
+
+        Works through the series in blocks of ``BLOCK_SAMPLES`` // n rows so that the
+        intermediate arrays stay in cache; the noise is drawn block by block in the order
+        ``step`` draws it, so ``run`` gives exactly what ``step`` in a loop gives.
+        """
         u = np.asarray(u, dtype=float)
         if u.ndim != 2 or u.shape[1] != self.n:
             raise ValueError(f"u must have shape (steps, {self.n}), got {u.shape}")
         omega = np.broadcast_to(np.asarray(omega, dtype=float), u.shape)
-        speed = self.lag.run(self.dead_time.run(self.pump.run(u) * omega))
-        position = self.position + np.cumsum(speed, axis=0) * self.dt
-        sensor = play(position, self.backlash, self.sensor)
+        out = PlantTrace(*(np.empty(u.shape, dtype=dtype) for dtype in (float, float, float, np.int64)))
+        for array in (out.speed, out.position, out.sensor, out.pulses):
+            array.fill(0)  # touch the new memory in one pass: much cheaper than page by page in the blocks
+        block = max(1, BLOCK_SAMPLES // self.n)
+        w = np.empty((min(len(u), block), self.n))
+        for start in range(0, len(u), block):
+            rows = slice(start, min(start + block, len(u)))
+            self._run_block(u[rows], omega[rows], w[: rows.stop - start], out, rows)
+        return out
+
+    def _run_block(self, u: np.ndarray, omega: np.ndarray, w: np.ndarray, out: PlantTrace, rows: slice) -> None:
+        speed = out.speed[rows]
+        speed[:] = self.lag.run(self.dead_time.run(self.pump.run(u) * omega))
+        # position[k] = position[k-1] + speed[k] dt, added in the order ``step`` adds
+        position = out.position[rows]
+        accumulate(self.position, np.multiply(speed, self.dt, out=position), out=position)
+        sensor = play(position, self.backlash, self.sensor, out=out.sensor[rows])
         travel = np.abs(np.diff(sensor, axis=0, prepend=self.sensor[np.newaxis, :]))
-        w = self.rng.standard_normal(u.shape)
-        pulses = self.encoder.run(travel, self.k_noise, w)
-        if len(u):
-            self.position, self.sensor = position[-1].copy(), sensor[-1].copy()
-        return PlantTrace(speed, position, sensor, pulses)
+        self.rng.standard_normal(out=w)
+        out.pulses[rows] = self.encoder.run(travel, self.k_noise, w)
+        self.position, self.sensor = position[-1].copy(), sensor[-1].copy()

@@ -12,7 +12,9 @@ PWM_MAX = 255
 
 def saturate(u: np.ndarray | float) -> np.ndarray:
     """Clip a command to the pump's input range [-1, 1]; NaN becomes neutral (0)."""
-    return np.clip(np.nan_to_num(np.asarray(u, dtype=float), nan=0.0), -1.0, 1.0)
+    u = np.clip(np.asarray(u, dtype=float), -1.0, 1.0)  # clip keeps NaN, maps +-inf to +-1
+    nan = np.isnan(u)
+    return np.where(nan, 0.0, u) if nan.any() else u
 
 
 def command_to_duties(u: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
@@ -32,5 +34,19 @@ def duties_to_command(duty_a: np.ndarray | int, duty_b: np.ndarray | int) -> np.
 
 
 def quantise(u: np.ndarray | float) -> np.ndarray:
-    """The command the pump actually receives: saturated to [-1, 1] on the 8-bit grid."""
-    return duties_to_command(*command_to_duties(u))
+    """The command the pump actually receives: saturated to [-1, 1] on the 8-bit grid.
+
+    The same value as ``duties_to_command(*command_to_duties(u))`` (rint is symmetric, so
+    rounding u * 255 equals the signed rounded duty), in three array passes; the batch
+    simulator quantises millions of commands at a time.
+    """
+    q = np.multiply(u, PWM_MAX, dtype=float)
+    if q.ndim == 0:
+        return duties_to_command(*command_to_duties(u))
+    np.clip(q, -PWM_MAX, PWM_MAX, out=q)  # saturate: the same as clipping u to [-1, 1] first
+    if np.isnan(q.sum()):  # after the clip only NaN makes the sum NaN
+        q[np.isnan(q)] = 0.0
+    np.rint(q, out=q)
+    q /= PWM_MAX
+    q += 0.0  # -0.0 (a small negative u rounded to duty 0) becomes the neutral 0.0
+    return q
