@@ -4,12 +4,13 @@
     ros2 launch hydrodrive_ros sim.launch.py [channel:=vcan0] [params_file:=...]
 """
 
+from launch_ros.actions import Node
+from launch_ros.substitutions import FindPackageShare
+
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription
 from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
-from launch_ros.actions import Node
-from launch_ros.substitutions import FindPackageShare
 
 PACKAGE = "hydrodrive_ros"
 

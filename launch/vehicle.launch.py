@@ -3,11 +3,12 @@
     ros2 launch hydrodrive_ros vehicle.launch.py [channel:=can0] [params_file:=/path/to/hydrodrive.yaml]
 """
 
+from launch_ros.actions import Node
+from launch_ros.substitutions import FindPackageShare
+
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
-from launch_ros.actions import Node
-from launch_ros.substitutions import FindPackageShare
 
 PACKAGE = "hydrodrive_ros"
 

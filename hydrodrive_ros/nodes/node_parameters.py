@@ -79,7 +79,12 @@ class Spec:
 def declare(node: Node, specs: Iterable[Spec]) -> dict[str, Any]:
     """Declare ``specs`` on ``node``; ParameterError (one line) for a value not allowed."""
     values = {}
+    overrides = getattr(node, "_parameter_overrides", {})
     for spec in specs:
+        given = overrides.get(spec.name)
+        if isinstance(spec.default, float) and given is not None and given.type_ == Parameter.Type.INTEGER:
+            # "pulses_per_rev: 2500" in YAML or -p x:=4 means a float here; ROS would refuse the integer.
+            overrides[spec.name] = Parameter(spec.name, value=float(given.value))
         try:
             value = node.declare_parameter(spec.name, spec.default, spec.descriptor()).value
         except ParameterException as exc:
