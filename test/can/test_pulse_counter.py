@@ -1,0 +1,74 @@
+"""Rolling encoder counters to unsigned speed: wrap-around, missed frames, counter reset."""
+
+import pytest
+
+from hydrodrive_ros.can.pulse_counter import PulseCounter
+
+PULSE = 4.7 / 2500  # m per pulse
+
+
+def feed(counter, start_count, start_ms, pulses_per_frame, frames, period_ms=20, alive0=0):
+    speed = None
+    for k in range(frames):
+        speed = counter.update(start_count + k * pulses_per_frame, start_ms + k * period_ms, (alive0 + k) % 16)
+    return speed
+
+
+def test_constant_speed_over_the_window():
+    counter = PulseCounter(PULSE, window=0.1)
+    assert counter.update(0, 0, 0) is None  # one frame is no difference yet
+    speed = feed(counter, 10, 20, 10, 20)
+    assert speed == pytest.approx(10 * PULSE / 0.02)
+
+
+def test_window_averages_the_last_100_ms():
+    counter = PulseCounter(PULSE, window=0.1)
+    feed(counter, 0, 0, 0, 10)  # standing still for 0.2 s
+    speed = feed(counter, 0, 200, 5, 6)  # then 5 pulses per 20 ms, five differences after t=200
+    assert speed == pytest.approx(5 * 5 * PULSE / 0.1)
+
+
+def test_wrap_around_of_count_and_time():
+    counter = PulseCounter(PULSE, window=0.0)
+    counter.update(65530, 65530, 0)
+    speed = counter.update(4, 14, 1)  # +10 pulses over +20 ms, both fields wrapped
+    assert speed == pytest.approx(10 * PULSE / 0.020)
+    assert counter.stats.resets == 0
+
+
+def test_missed_frames_use_the_ecu_time_and_are_counted():
+    counter = PulseCounter(PULSE, window=0.0)
+    counter.update(100, 1000, 5)
+    speed = counter.update(130, 1060, 8)  # two frames lost on the bus
+    assert speed == pytest.approx(30 * PULSE / 0.060)
+    assert counter.stats.missed == 2
+
+
+def test_counter_reset_restarts_without_a_garbage_speed():
+    counter = PulseCounter(PULSE, window=0.1)
+    feed(counter, 5000, 30000, 10, 10)
+    assert counter.update(0, 0, 0) is None  # ECU restart: both fields back to 0
+    assert counter.stats.resets == 1
+    assert counter.update(10, 20, 1) == pytest.approx(10 * PULSE / 0.02)
+
+
+def test_count_jump_beyond_max_speed_is_a_reset():
+    counter = PulseCounter(PULSE, window=0.0, max_speed=30.0)
+    counter.update(1000, 1000, 0)
+    assert counter.update(200, 1020, 1) is None  # count ran "backwards": 64736 pulses in 20 ms
+    assert counter.stats.resets == 1
+
+
+def test_long_gap_is_a_reset_and_duplicates_are_ignored():
+    counter = PulseCounter(PULSE, window=0.0, max_gap=1.0)
+    counter.update(0, 0, 0)
+    assert counter.update(10, 20, 1) is not None
+    assert counter.update(10, 20, 1) == counter.speed  # same frame again
+    assert counter.stats.duplicates == 1
+    assert counter.update(20, 5000, 2) is None  # 5 s of ECU time: wraps cannot be trusted
+    assert counter.stats.resets == 1
+
+
+def test_standstill_is_zero_not_none():
+    counter = PulseCounter(PULSE)
+    assert feed(counter, 7, 0, 0, 5) == 0.0

@@ -1,0 +1,92 @@
+"""Tractor on the bus (core of plant_sim): commands in, encoder / EEC1 frames out on sim time."""
+
+import numpy as np
+import pytest
+
+from hydrodrive_ros.can.can_map import CanMap, EncoderFrame, EngineSpeed
+from hydrodrive_ros.can.pump_link import CommandSender
+from hydrodrive_ros.can.tractor import EngineProfile, TractorSim
+from hydrodrive_ros.parameters import ParameterError
+from hydrodrive_ros.plant import Plant
+
+
+@pytest.fixture()
+def sim(system):
+    plant = Plant(system.wheel_list, 0.01, sample_time=0.1, encoder=system.encoder, noise=False)
+    return TractorSim(plant, CanMap(), encoder_period=0.02, eec1_period=0.05)
+
+
+def run(sim, sender, u, seconds, command_period=0.1):
+    """Step ``seconds`` of sim time, sending ``u`` every ``command_period`` (None: no commands)."""
+    out = []
+    every = round(command_period / sim.dt)
+    for _ in range(round(seconds / sim.dt)):
+        if u is not None and sim.steps % every == 0:
+            for frame in sender.frames(u):
+                sim.receive(frame)
+        out += [sim.can_map.decode_message(f) for f in sim.step()]
+    return out
+
+
+def test_commands_drive_the_wheels_and_counters_grow(sim):
+    sender = CommandSender(sim.can_map, 4)
+    frames = run(sim, sender, [0.5, 0.5, -0.5, 1.0], 2.0)
+    encoders = [f for f in frames if isinstance(f, EncoderFrame)]
+    engine = [f for f in frames if isinstance(f, EngineSpeed)]
+    assert len(encoders) == 4 * 100 and len(engine) == 40  # 50 Hz per wheel, 20 Hz EEC1 over 2 s
+    wheel0 = [f for f in encoders if f.index == 0]
+    counts = [f.count for f in wheel0]
+    assert counts == sorted(counts) and counts[-1] > 100
+    assert [f.sample_time_ms for f in wheel0][:3] == [20, 40, 60]
+    assert [f.alive for f in wheel0][:3] == [0, 1, 2]
+    assert sim.trace.speed[2] < 0 < sim.trace.speed[0]  # the true speed is signed
+    assert engine[0].rpm == 745.0
+
+
+def test_neutral_after_timeout_and_on_bad_checksum(sim):
+    sender = CommandSender(sim.can_map, 4)
+    run(sim, sender, [0.8] * 4, 1.0)
+    assert np.allclose(sim.u, 0.8, atol=1 / 255)
+    run(sim, sender, None, 0.2)
+    assert np.allclose(sim.u, 0.8, atol=1 / 255)  # applied at t = 1.19, 0.29 s after the last frame
+    run(sim, sender, None, 0.12)
+    assert np.all(sim.u == 0.0) and sim.ecu.pumps[0].status == "neutral: command timeout"
+    run(sim, sender, [0.8] * 4, 0.2)
+    bad = sender.frames([0.8] * 4)[1]
+    bad.data[0] ^= 0x01
+    sim.receive(bad)
+    sim.step()
+    assert sim.u[1] == 0.0 and sim.u[0] > 0 and sim.stats.counts["dropped_checksum"] == 1
+
+
+def test_fault_modes(sim):
+    sender = CommandSender(sim.can_map, 4)
+    sim.engine_mode = "error"
+    frames = run(sim, sender, [0.0] * 4, 0.1)
+    assert {f.status for f in frames if isinstance(f, EngineSpeed)} == {"error"}
+    sim.engine_mode = "not_available"
+    frames = run(sim, sender, [0.0] * 4, 0.1)
+    assert {f.status for f in frames if isinstance(f, EngineSpeed)} == {"not_available"}
+    sim.engine_mode, sim.encoder_mode = "silent", "silent"
+    assert run(sim, sender, [0.0] * 4, 0.2) == []
+    sim.encoder_mode = "frozen"
+    frames = run(sim, sender, [1.0] * 4, 0.5)
+    assert len({(f.count, f.sample_time_ms) for f in frames if f.index == 0}) == 1
+
+
+def test_engine_profile():
+    profile = EngineProfile.from_flat(745.0, [0.0, 800.0, 10.0, 1800.0])
+    assert profile.rpm(-1) == 800.0 and profile.rpm(5.0) == 1300.0 and profile.rpm(20.0) == 1800.0
+    assert EngineProfile.from_flat(900.0, []).rpm(3.0) == 900.0
+    with pytest.raises(ParameterError, match="pairs"):
+        EngineProfile.from_flat(745.0, [0.0, 800.0, 1.0])
+    with pytest.raises(ParameterError, match="increase"):
+        EngineProfile.from_flat(745.0, [1.0, 800.0, 1.0, 900.0])
+    with pytest.raises(ParameterError, match="outside the allowed range"):
+        EngineProfile.from_flat(745.0, [0.0, 9000.0])
+
+
+def test_rates_must_fit_the_step(system):
+    plant = Plant(system.wheel_list, 0.01, noise=False)
+    with pytest.raises(ParameterError, match="encoder_rate"):
+        TractorSim(plant, CanMap(), encoder_period=1 / 30)
