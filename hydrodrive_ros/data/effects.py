@@ -6,7 +6,7 @@ plant and finds it here is not checking code against itself). The physics is the
 Fig. 1 built from the core: eq. 1 from drive.FirstOrderLag, the sensor play from backlash.play,
 plus named command-side effects:
 
-    u --offset--> --deadzone--> --saturation--> --rate limit--> --reverse gain--> u_eff
+    u --8-bit PWM grid--> --offset--> --deadzone--> --saturation--> --rate limit--> --reverse gain--> u_eff
     v[k] = (eq. 1 of u_eff * omega)[k - d],  d = delay / dt   (d = 1: the paper's 0.1 s)
     p = cumsum(v) dt,  s = play(p, backlash),  y_hat[k] = |s[k] - s[k-1]| / dt  (unsigned)
 
@@ -25,6 +25,7 @@ import numpy as np
 from hydrodrive_ros.backlash import play
 from hydrodrive_ros.drive import FirstOrderLag
 from hydrodrive_ros.parameters import Bound, ParameterError, WheelModel, WheelParams, check, model_from_mapping
+from hydrodrive_ros.pwm import quantise
 
 BASE_KEYS = ("K", "a", "backlash", "delay", "k_noise")
 
@@ -66,7 +67,7 @@ EFFECTS: dict[str, Effect] = {e.name: e for e in (
            "swashplate end stop: the effective |u| is limited"),
     Effect("gain_asymmetry", (ParamSpec("reverse_gain_ratio", 0.5, 1.5, 1.0, "ratio"),),
            "reverse flow gain differs from forward gain (ratio reverse / forward)"),
-    Effect("rate_limit", (ParamSpec("rate_limit", 0.1, 10.0, math.inf, "command units/s", log=True),),
+    Effect("rate_limit", (ParamSpec("rate_limit", 0.1, 50.0, math.inf, "command units/s", log=True),),
            "swashplate slew limit: the effective command moves at most this fast"),
     Effect("command_offset", (ParamSpec("u_offset", -0.1, 0.1, 0.0, "command units"),),
            "pump zero is off: the effective command is u + u_offset"),
@@ -129,7 +130,8 @@ def _rate_limited(target: np.ndarray, rate: np.ndarray, dt: float) -> np.ndarray
 
 def effective_command(u: np.ndarray, p: Mapping[str, np.ndarray], dt: float) -> np.ndarray:
     """The command-side chain for commands ``u`` (steps,) and m parameter columns -> (steps, m)."""
-    x = u[:, np.newaxis] + p["u_offset"][np.newaxis, :]
+    # the bus carries the command on the 8-bit PWM grid (pwm.py), whatever the pump does with it
+    x = quantise(u)[:, np.newaxis] + p["u_offset"][np.newaxis, :]
     x = np.sign(x) * np.maximum(np.abs(x) - p["deadzone"][np.newaxis, :], 0.0)
     sat = p["saturation"][np.newaxis, :]
     x = np.minimum(np.maximum(x, -sat), sat)

@@ -17,14 +17,17 @@ import numpy as np
 from hydrodrive_ros.data.effects import ParamSpec
 
 
-def noise_sigma(y_model: np.ndarray, y: np.ndarray, k_noise: float, quantum: float) -> np.ndarray:
+def noise_sigma(y_model: np.ndarray, y: np.ndarray, k_noise: float, quantum: float, y_floor: float = 0.3
+                ) -> np.ndarray:
     """Standard deviation (m/s) of a measured sample under eq. 3 plus pulse quantisation.
 
     eq. 3 gives k_noise * speed; the count of whole pulses adds a differenced uniform error of
     variance quantum^2 / 6 (quantum = one pulse per sample, m/s). The speed scale is the mean of
-    the model's and the measured value so that neither a wrong model nor the noise dominates.
+    the model's and the measured value so that neither a wrong model nor the noise dominates,
+    and never below ``y_floor`` m/s: k_noise estimated from a wrong model is large, and the
+    floor then keeps the (exact) standstill samples from outweighing everything else.
     """
-    scale = 0.5 * (np.abs(y_model) + np.abs(y))
+    scale = np.maximum(0.5 * (np.abs(y_model) + np.abs(y)), y_floor)
     return np.sqrt((k_noise * scale) ** 2 + quantum**2 / 6.0)
 
 
@@ -162,3 +165,89 @@ def run_searches(searches: Sequence[GridSearch],
         step += 1
         if progress:
             progress(step, total)
+
+
+@dataclass
+class LeastSquares:
+    """One problem of :func:`batched_lm`: ``params`` (full mapping) with the ``free`` specs fitted."""
+
+    params: dict[str, float]
+    free: list[ParamSpec]
+    cost: float = math.inf
+    damping: float = 1e-2
+    converged: bool = False
+
+    def vector(self) -> np.ndarray:
+        return np.array([_to(s, self.params[s.name]) for s in self.free])
+
+    def with_vector(self, x: np.ndarray) -> dict[str, float]:
+        p = dict(self.params)
+        for s, v in zip(self.free, x, strict=True):
+            p[s.name] = _back(s, float(np.clip(v, _to(s, s.lo), _to(s, s.hi))))
+        return p
+
+
+def _to(spec: ParamSpec, value: float) -> float:
+    return math.log(value) if spec.log else value
+
+
+def _back(spec: ParamSpec, value: float) -> float:
+    return math.exp(value) if spec.log else value
+
+
+def batched_lm(problems: Sequence[LeastSquares],
+               residuals: Callable[[list[dict[str, float]]], np.ndarray],
+               iterations: int = 12, tol: float = 1e-7,
+               progress: Callable[[int, int], None] | None = None) -> None:
+    """Levenberg-Marquardt on many problems at once; each iteration is two batch evaluations.
+
+    ``residuals(param_sets)`` returns the weighted residuals (samples, len(param_sets)). The
+    Jacobian is by forward differences, its columns simulated together with every problem's.
+    Parameters stay inside their spec bounds (log-scaled specs are fitted in log).
+    """
+    active = [p for p in problems if p.free]
+    if not active:
+        return
+    base = residuals([p.params for p in active])
+    for j, p in enumerate(active):
+        p.cost = float(base[:, j] @ base[:, j])
+    for it in range(iterations):
+        todo = [p for p in active if not p.converged]
+        if not todo:
+            break
+        columns, index = [], []
+        for p in todo:
+            x = p.vector()
+            steps = [1e-3 * max(abs(v), 0.05 * (_to(s, s.hi) - _to(s, s.lo))) for s, v in zip(p.free, x, strict=True)]
+            start = len(columns)
+            columns.append(p.params)
+            for i, h in enumerate(steps):
+                xi = x.copy()
+                xi[i] += h
+                columns.append(p.with_vector(xi))
+            index.append((start, np.array(steps)))
+        R = residuals(columns)
+        trials = []
+        for p, (start, steps) in zip(todo, index, strict=True):
+            r = R[:, start]
+            J = (R[:, start + 1:start + 1 + len(steps)] - r[:, np.newaxis]) / steps[np.newaxis, :]
+            A = J.T @ J
+            g = J.T @ r
+            try:
+                delta = np.linalg.solve(A + p.damping * np.diag(np.diag(A) + 1e-12), -g)
+            except np.linalg.LinAlgError:
+                delta = np.zeros(len(steps))
+            trials.append(p.with_vector(p.vector() + delta))
+        Rt = residuals(trials)
+        for j, (p, trial) in enumerate(zip(todo, trials, strict=True)):
+            cost = float(Rt[:, j] @ Rt[:, j])
+            if cost < p.cost:
+                gain = (p.cost - cost) / max(p.cost, 1e-300)
+                p.params, p.cost = trial, cost
+                p.damping = max(p.damping / 3.0, 1e-6)
+                p.converged = gain < tol
+            else:
+                p.damping *= 4.0
+                p.converged = p.damping > 1e4
+        if progress:
+            progress(it + 1, iterations)
