@@ -1,0 +1,358 @@
+"""ControllerNode in-process (with a fake bridge node in the same executor) and as a subprocess.
+
+ROS domains 71-74 (this module's range is 70-79), loopback discovery only.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from hydrodrive_ros.nodes import topics
+from hydrodrive_ros.nodes.controller import ControllerNode
+from hydrodrive_ros.parameters import ParameterError
+
+ROOT = Path(__file__).resolve().parents[2]
+WHEELS = ["wheel_1", "wheel_2", "wheel_3", "wheel_4"]
+OMEGA = 745.0 / 60.0  # rev/s
+ERROR = b"\x02"
+
+
+def domain_env(domain: int) -> dict[str, str]:
+    return {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+            "PYTHONPATH": str(ROOT)}
+
+
+@pytest.fixture
+def context():
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=71, signal_handler_options=SignalHandlerOptions.NO)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+def values(status) -> dict[str, str]:
+    return {kv.key: kv.value for kv in status.values}
+
+
+class Rig:
+    """A fake bridge + setpoint source publishing at 10 Hz, recording what the controller sends."""
+
+    def __init__(self, context: Context, controller: ControllerNode | None = None, sim_time: bool = False) -> None:
+        self.node = rclpy.create_node("rig", context=context)
+        self.controller = controller
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        if controller is not None:
+            self.executor.add_node(controller)
+        self.speed: float | None = 0.5  # None: measurements stop
+        self.engine: float | None = OMEGA  # None: no engine messages; nan: "not available"
+        self.setpoint: float | None = None
+        self.last_speed_stamp = math.nan
+        self.commands: list[tuple[float, list[float]]] = []  # (tick stamp s, effort)
+        self.states: list[tuple[float, dict[str, dict[str, str]]]] = []
+        self.diagnostics: list = []
+        n = self.node
+        self.speed_pub = n.create_publisher(JointState, topics.MEASURED_SPEED, topics.MEASUREMENTS_QOS)
+        self.engine_pub = n.create_publisher(JointState, topics.ENGINE_SPEED, topics.MEASUREMENTS_QOS)
+        self.setpoint_pub = n.create_publisher(JointState, topics.SETPOINT, topics.COMMANDS_QOS)
+        self.wheel_pub = n.create_publisher(Float64, topics.wheel_setpoint("wheel_1"), topics.COMMANDS_QOS)
+        n.create_subscription(JointState, topics.PUMP_COMMAND, self._on_command, topics.COMMANDS_QOS)
+        n.create_subscription(DiagnosticArray, topics.WHEEL_STATE, self._on_state, topics.STATE_QOS)
+        n.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.diagnostics.append, topics.STATE_QOS)
+        self.sim_now = 0.0
+        if sim_time:
+            self.clock_pub = n.create_publisher(Clock, "/clock", 10)
+        else:
+            n.create_timer(0.1, self.publish_inputs)
+
+    def now(self) -> float:
+        return self.sim_now if hasattr(self, "clock_pub") else self.node.get_clock().now().nanoseconds * 1e-9
+
+    def stamp(self, msg) -> None:
+        t = self.now()
+        msg.header.stamp.sec = int(t)
+        msg.header.stamp.nanosec = int(round((t - int(t)) * 1e9)) % 1_000_000_000
+
+    def publish_inputs(self) -> None:
+        if self.speed is not None:
+            msg = JointState(name=WHEELS, velocity=[self.speed] * 4)
+            self.stamp(msg)
+            self.last_speed_stamp = self.now()
+            self.speed_pub.publish(msg)
+        if self.engine is not None:
+            msg = JointState(name=[topics.ENGINE_JOINT], velocity=[self.engine])
+            self.stamp(msg)
+            self.engine_pub.publish(msg)
+        if self.setpoint is not None:
+            self.setpoint_pub.publish(JointState(name=WHEELS, velocity=[self.setpoint] * 4))
+
+    def _on_command(self, msg: JointState) -> None:
+        assert list(msg.name) == WHEELS
+        self.commands.append((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9, list(msg.effort)))
+
+    def _on_state(self, msg: DiagnosticArray) -> None:
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.states.append((stamp, {s.hardware_id: values(s) for s in msg.status}))
+
+    def spin_until(self, condition, timeout: float, what: str) -> None:
+        end = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > end:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            self.executor.spin_once(timeout_sec=min(left, 0.01))
+
+    def diagnostic(self, suffix: str, since: int = 0):
+        """Statuses whose name ends with ``suffix`` in /diagnostics messages from index ``since``."""
+        return [s for msg in self.diagnostics[since:] for s in msg.status if s.name.endswith(suffix)]
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def rig(context):
+    controller = ControllerNode(context=context)
+    r = Rig(context, controller)
+    yield r
+    r.close()
+    controller.destroy_node()
+
+
+def test_pump_command_at_10_hz_stamped_with_tick_time(rig):
+    rig.setpoint = 0.5
+    rig.spin_until(lambda: len(rig.commands) >= 3, 5.0, "first pump commands")
+    start = len(rig.commands)
+    wall = time.monotonic()
+    rig.spin_for(1.5)
+    wall = time.monotonic() - wall
+    stamps = [t for t, _ in rig.commands[start:]]
+    periods = [b - a for a, b in zip(stamps, stamps[1:], strict=False)]
+    rate = len(stamps) / wall
+    assert 9.0 <= rate <= 11.0, f"{rate:.2f} commands/s"
+    assert sum(periods) / len(periods) == pytest.approx(0.1, abs=0.003), periods
+    assert max(abs(p - 0.1) for p in periods) < 0.03, periods
+    assert all(len(effort) == 4 for _, effort in rig.commands)
+    assert any(effort[0] != 0.0 for _, effort in rig.commands[start:]), "a setpoint of 0.5 m/s moves the pump"
+
+
+def test_neutral_within_one_cycle_of_stale_data_then_soft_with_reset(rig):
+    rig.setpoint = 1.0
+    rig.spin_until(lambda: rig.states and rig.states[-1][1]["wheel_1"]["mode"] == "stiff_forward", 5.0,
+                   "stiff forward mode")
+    assert rig.commands[-1][1][0] > 0.0
+    rig.speed = None  # the encoder data stops
+    last = rig.last_speed_stamp
+    n_diag = len(rig.diagnostics)
+    rig.spin_until(lambda: rig.commands[-1][1] == [0.0] * 4, 2.0, "neutral command")
+    neutral_at = rig.commands[-1][0]
+    latency = neutral_at - last
+    assert 0.3 < latency <= 0.3 + 0.1 + 0.02, f"neutral {latency:.3f} s after the last encoder data"
+    before = [t for t, e in rig.commands if t < neutral_at][-1:]
+    assert before and rig.commands[-2][1] != [0.0] * 4, "not neutral before the data was 0.3 s old"
+    rig.spin_until(lambda: any(s.level == ERROR for s in rig.diagnostic("encoder data", n_diag)), 1.0,
+                   "/diagnostics ERROR for stale encoder data")
+    assert rig.states[-1][1]["wheel_1"]["mode"] == "neutral"
+    rig.spin_for(0.3)
+    n_states = len(rig.states)
+    rig.speed = 0.5  # the data returns
+    rig.spin_until(lambda: any(s["wheel_1"]["mode"] != "neutral" for _, s in rig.states[n_states:]), 2.0,
+                   "control resuming")
+    first = next(s for _, s in rig.states[n_states:] if s["wheel_1"]["mode"] != "neutral")
+    for wheel in WHEELS:
+        assert first[wheel]["mode"] == "soft", first
+        assert float(first[wheel]["beta"]) == 0.0, first  # observer reset
+    rig.spin_until(lambda: rig.commands[-1][1][0] != 0.0, 1.0, "non-neutral command after recovery")
+
+
+def test_engine_speed_not_available_is_neutral_and_reported(rig):
+    rig.setpoint = 1.0
+    rig.spin_until(lambda: rig.commands and rig.commands[-1][1][0] != 0.0, 5.0, "driving")
+    n_diag = len(rig.diagnostics)
+    rig.engine = math.nan
+    rig.spin_until(lambda: rig.commands[-1][1] == [0.0] * 4, 1.0, "neutral on NaN engine speed")
+    rig.spin_until(lambda: any(s.level == ERROR and "not valid" in s.message
+                               for s in rig.diagnostic("engine speed", n_diag)), 1.0, "engine speed ERROR")
+    rig.engine = OMEGA
+    rig.spin_until(lambda: rig.commands[-1][1][0] != 0.0, 1.0, "resume")
+
+
+def test_nan_setpoint_rejected_previous_kept(rig):
+    rig.setpoint = 0.8
+    rig.spin_until(lambda: rig.states and float(rig.states[-1][1]["wheel_1"]["setpoint"]) == pytest.approx(0.8),
+                   5.0, "setpoint 0.8")
+    rig.setpoint = None
+    n_diag, n_states = len(rig.diagnostics), len(rig.states)
+    rig.wheel_pub.publish(Float64(data=math.nan))
+    rig.setpoint_pub.publish(JointState(name=["wheel_2"], velocity=[math.inf]))
+    rig.spin_until(lambda: any(s.level == b"\x01" and values(s)["rejected"] == "2"
+                               for s in rig.diagnostic("setpoints", n_diag)), 1.0, "rejections reported")
+    rig.spin_for(0.2)
+    kept = [float(s["wheel_1"]["setpoint"]) for _, s in rig.states[n_states:]]
+    assert kept and all(v == pytest.approx(0.8) for v in kept), kept
+    assert all(not math.isnan(e) for _, effort in rig.commands for e in effort)
+
+
+def test_setpoint_beyond_max_speed_clamped_and_reported(rig):
+    n_diag = len(rig.diagnostics)
+    rig.setpoint = 9.0
+    rig.spin_until(lambda: any("clamped to 4 m/s" in s.message for s in rig.diagnostic("setpoints", n_diag)), 3.0,
+                   "clamping reported")
+    rig.spin_for(0.5)
+    used = [float(s["wheel_3"]["setpoint"]) for _, s in rig.states]
+    assert max(used) <= 4.0 and used[-1] == pytest.approx(4.0), used
+
+
+def test_setpoints_stop_ramp_to_zero(rig):
+    rig.setpoint = 1.0
+    rig.spin_until(lambda: rig.states and float(rig.states[-1][1]["wheel_1"]["setpoint"]) == pytest.approx(1.0),
+                   5.0, "setpoint 1.0")
+    rig.setpoint = None
+    stopped = rig.node.get_clock().now().nanoseconds * 1e-9
+    rig.spin_until(lambda: float(rig.states[-1][1]["wheel_1"]["setpoint"]) == 0.0, 3.0, "setpoint at 0")
+    trace = [(t - stopped, float(s["wheel_1"]["setpoint"])) for t, s in rig.states if t > stopped]
+    holding = [r for t, r in trace if t < 0.45]
+    assert all(r == pytest.approx(1.0) for r in holding), trace
+    # 1 m/s at 1 m/s^2 after the 0.5 s timeout: zero about 1.5 s after the last setpoint
+    zero_at = next(t for t, r in trace if r == 0.0)
+    assert 1.35 <= zero_at <= 1.75, trace
+    drops = [a - b for (_, a), (_, b) in zip(trace, trace[1:], strict=False) if a > b]
+    assert max(drops) == pytest.approx(0.1, abs=0.011), drops
+
+
+def test_runtime_parameter_changes_validated_and_applied(rig):
+    c = rig.controller
+    bad = c.set_parameters([Parameter("control.k_i_stiff", value=-1.0)])[0]
+    assert not bad.successful
+    ro = c.set_parameters([Parameter("wheel_1.K", value=0.2)])[0]
+    assert not ro.successful and "read-only" in ro.reason
+    ok = c.set_parameters([Parameter("max_speed", value=2.0), Parameter("control.k_i_soft", value=0.05)])
+    assert all(r.successful for r in ok)
+    rig.setpoint = 3.0
+    rig.spin_until(lambda: rig.states and float(rig.states[-1][1]["wheel_1"]["setpoint"]) == pytest.approx(2.0),
+                   5.0, "setpoint clamped to the new max_speed")
+    assert c.loop.controller.control.k_i_soft == 0.05
+
+
+def test_neutral_published_on_shutdown(context):
+    controller = ControllerNode(context=context)
+    rig = Rig(context, controller)
+    rig.setpoint = 1.0
+    rig.spin_until(lambda: rig.commands and rig.commands[-1][1][0] != 0.0, 5.0, "driving")
+    rig.executor.remove_node(controller)
+    controller.destroy_node()
+    count = len(rig.commands)
+    rig.spin_until(lambda: len(rig.commands) > count, 1.0, "command after destroy")
+    assert rig.commands[-1][1] == [0.0] * 4
+    rig.spin_for(0.3)
+    assert len(rig.commands) == count + 1
+    rig.close()
+
+
+def test_bad_parameter_in_process_raises_parameter_error(context):
+    with pytest.raises(ParameterError, match=r"encoder_timeout: -1.0 is outside the allowed range \(0, 10\]"):
+        ControllerNode(context=context, parameter_overrides=[Parameter("encoder_timeout", value=-1.0)])
+
+
+def test_integer_parameter_value_accepted_as_float(context):
+    node = ControllerNode(context=context, parameter_overrides=[Parameter("max_speed", value=3)])
+    assert node.config.settings.guard.max_speed == 3.0
+    node.destroy_node()
+
+
+def test_sim_time_ticks_on_clock(context):
+    controller = ControllerNode(context=context, parameter_overrides=[Parameter("use_sim_time", value=True)])
+    rig = Rig(context, controller, sim_time=True)
+    rig.setpoint = 0.5
+    end = time.monotonic() + 3.0
+    wall_start = None
+    while time.monotonic() < end and len(rig.commands) < 25:
+        rig.sim_now += 0.01  # 2x real time: 10 ms of sim time every 5 ms
+        rig.clock_pub.publish(Clock(clock=rig.node.get_clock().now().to_msg().__class__(
+            sec=int(rig.sim_now), nanosec=int(round((rig.sim_now % 1) * 1e9)) % 1_000_000_000)))
+        if round(rig.sim_now * 100) % 10 == 0:
+            rig.publish_inputs()
+        rig.spin_for(0.005)
+        if wall_start is None and rig.commands:
+            wall_start, first = time.monotonic(), len(rig.commands)
+    stamps = [t for t, _ in rig.commands]
+    periods = [b - a for a, b in zip(stamps, stamps[1:], strict=False)]
+    assert len(stamps) >= 20, stamps
+    assert sum(periods) / len(periods) == pytest.approx(0.1, abs=0.01), periods  # sim seconds
+    assert stamps[-1] < 10.0  # stamps are sim time, not wall time
+    wall_rate = (len(rig.commands) - first) / (time.monotonic() - wall_start)
+    assert wall_rate > 13.0, f"{wall_rate:.1f} ticks per wall second at 2x"
+    assert any(e[0] != 0.0 for _, e in rig.commands[-5:]), "fresh sim-time data drives the pump"
+    rig.executor.remove_node(controller)
+    controller.destroy_node()
+    rig.close()
+
+
+def run_controller(domain: int, *ros_args: str, **kwargs) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "hydrodrive_ros.nodes.controller", "--ros-args", *ros_args],
+                            env=domain_env(domain), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, **kwargs)
+
+
+def test_bad_parameter_on_command_line_one_line_and_exit_2():
+    proc = run_controller(72, "-p", "control.k_i_stiff:=-1")
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 2, (out, err)
+    assert err.strip() == "controller: error: control.k_i_stiff: -1 is outside the allowed range [0, 10]", err
+    assert "Traceback" not in err + out
+
+
+def test_bad_parameter_in_yaml_one_line(tmp_path):
+    params = tmp_path / "bad.yaml"
+    params.write_text("controller:\n  ros__parameters:\n    max_accel: -2.0\n")
+    proc = run_controller(72, "--params-file", str(params))
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 2 and "Traceback" not in err
+    assert err.strip() == "controller: error: max_accel: -2.0 is outside the allowed range (0, 1000]", err
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_signal_publishes_neutral_and_exits_0(sig):
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=73 if sig == signal.SIGTERM else 74,
+               signal_handler_options=SignalHandlerOptions.NO)
+    rig = Rig(ctx)
+    proc = run_controller(73 if sig == signal.SIGTERM else 74, "--params-file", str(ROOT / "config/hydrodrive.yaml"))
+    try:
+        rig.setpoint = 1.0
+        rig.spin_until(lambda: rig.commands and rig.commands[-1][1][0] != 0.0, 20.0, "subprocess driving")
+        count = len(rig.commands)
+        proc.send_signal(sig)
+        rig.spin_until(lambda: proc.poll() is not None, 10.0, "controller exit")
+        rig.spin_for(0.2)
+        out, err = proc.communicate(timeout=5)
+        assert proc.returncode == 0, err
+        assert "Traceback" not in err, err
+        assert len(rig.commands) > count and rig.commands[-1][1] == [0.0] * 4, rig.commands[-3:]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        rig.close()
+        rclpy.try_shutdown(context=ctx)
