@@ -1,6 +1,7 @@
 """can_bridge in-process on python-can virtual buses: frames -> topics, commands -> frames,
 neutral on command timeout and on shutdown, own frames ignored, reconnect after bus errors."""
 
+import itertools
 import math
 import os
 import signal
@@ -165,7 +166,7 @@ def test_commands_to_frames_with_alive_counter_and_checksum(rig, cmap):
     assert [(c.index, c.duty_a, c.duty_b) for c in last] == [(0, 255, 0), (1, 0, 255), (2, 128, 0), (3, 0, 255)]
     for pump in range(4):
         alive = [c.alive for c in cmds if c.index == pump]
-        assert all((b - a) % 16 == 1 for a, b in zip(alive, alive[1:], strict=False))
+        assert all((b - a) % 16 == 1 for a, b in itertools.pairwise(alive))
     assert rig.node.stats.snapshot()["own_ids"] == 0  # its own transmissions never come back
 
 
