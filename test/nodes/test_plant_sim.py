@@ -1,0 +1,214 @@
+"""plant_sim in-process on python-can virtual buses: command frames -> encoder frames with growing
+counters, pump-ECU neutral after 0.3 s without commands / on a bad checksum, EEC1 fault modes,
+/clock and time_scale, true speed topic, parameter validation."""
+
+import itertools
+import time
+import uuid
+
+import can
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from hydrodrive_ros.can.can_map import CanMap, EncoderFrame, EngineSpeed
+from hydrodrive_ros.can.pump_link import CommandSender
+from hydrodrive_ros.nodes import topics
+from hydrodrive_ros.nodes.plant_sim import PlantSimNode
+from hydrodrive_ros.parameters import ParameterError
+
+DOMAIN = 61
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=DOMAIN)
+    yield context
+    rclpy.shutdown(context=context)
+
+
+@pytest.fixture(scope="module")
+def cmap():
+    return CanMap()
+
+
+class Rig:
+    def __init__(self, ctx, overrides=(), start=False):
+        self.channel = f"sim-{uuid.uuid4().hex[:8]}"
+        params = [Parameter("interface", value="virtual"), Parameter("channel", value=self.channel),
+                  Parameter("seed", value=3), *overrides]
+        self.bus = can.Bus(interface="virtual", channel=self.channel, receive_own_messages=False)
+        self.node = PlantSimNode(context=ctx, parameter_overrides=params, start=start)
+        self.cmap = self.node.can_map
+        self.sender = CommandSender(self.cmap, 4)
+        self.frames = []
+
+    def step(self, seconds, u=None, command_period=0.1):
+        """Drive the simulation step by step (no thread): deterministic sim time."""
+        every = round(command_period / self.node.sim.dt)
+        for _ in range(round(seconds / self.node.sim.dt)):
+            if u is not None and self.node.sim.steps % every == 0:
+                for f in self.sender.frames(u):
+                    self.bus.send(f)
+            self.node.step_once()
+            self.drain()
+
+    def drain(self):
+        while (msg := self.bus.recv(0.0)) is not None:
+            self.frames.append(self.cmap.decode_message(msg))
+
+    def close(self):
+        self.node.destroy_node()
+        self.bus.shutdown()
+
+
+@pytest.fixture()
+def rig(ctx):
+    r = Rig(ctx)
+    yield r
+    r.close()
+
+
+def test_commands_in_encoder_frames_out_with_growing_counters(rig):
+    rig.step(2.0, u=[0.5, 0.5, -0.5, 1.0])
+    enc = [f for f in rig.frames if isinstance(f, EncoderFrame)]
+    assert len(enc) == 400  # 50 Hz x 4 wheels x 2 s
+    for wheel in range(4):
+        counts = [f.count for f in enc if f.index == wheel]
+        assert all(b >= a for a, b in itertools.pairwise(counts)) and counts[-1] > 50
+        times = [f.sample_time_ms for f in enc if f.index == wheel]
+        assert times[:3] == [20, 40, 60] and times[-1] == 2000  # pump-ECU sample time = sim time
+    assert sum(isinstance(f, EngineSpeed) for f in rig.frames) == 40  # 20 Hz
+    assert rig.node.sim.trace.speed[2] < 0 < rig.node.sim.trace.speed[0]
+
+
+def test_neutral_after_command_timeout(rig):
+    rig.step(1.0, u=[0.8] * 4)
+    assert np.allclose(rig.node.sim.u, 0.8, atol=1 / 255)
+    rig.step(0.19)  # last command at t = 0.9 s, this step applies at t = 1.18 s
+    assert np.allclose(rig.node.sim.u, 0.8, atol=1 / 255)
+    rig.step(0.03)  # applied at t = 1.21 s: more than 0.3 s without a command
+    assert np.all(rig.node.sim.u == 0.0)
+    statuses = {s.name: s for s in rig.node.diagnostics()}
+    assert "neutral" in statuses["plant_sim: pump ECU"].message
+
+
+def test_neutral_at_once_on_bad_checksum_and_repeated_counter(rig):
+    rig.step(0.5, u=[0.4] * 4)
+    frames = rig.sender.frames([0.4] * 4)
+    frames[0].data[7] ^= 0x55  # corrupt pump 1's checksum
+    for f in frames:
+        rig.bus.send(f)
+    rig.step(0.01)
+    assert rig.node.sim.u[0] == 0.0 and rig.node.sim.u[1] > 0.3
+    assert rig.node.stats.counts["dropped_checksum"] == 1
+    again = rig.sender.frames([0.4] * 4)
+    for f in again + again:  # the same frames twice: the repeated alive counter is refused
+        rig.bus.send(f)
+    rig.step(0.01)
+    assert np.all(rig.node.sim.u[1:] == 0.0)
+    assert rig.node.sim.ecu.pumps[1].status == "neutral: repeated alive counter"
+
+
+def test_engine_fault_modes_at_run_time(rig):
+    rig.step(0.1)
+    assert rig.node.set_parameters([Parameter("engine_speed_mode", value="not_available")])[0].successful
+    rig.step(0.1)
+    statuses = [f.status for f in rig.frames if isinstance(f, EngineSpeed)]
+    assert statuses[:2] == ["ok", "ok"] and statuses[-1] == "not_available"
+    assert rig.node.set_parameters([Parameter("engine_speed_mode", value="error")])[0].successful
+    rig.step(0.1)
+    assert [f.status for f in rig.frames if isinstance(f, EngineSpeed)][-1] == "error"
+    assert not rig.node.set_parameters([Parameter("engine_speed_mode", value="broken")])[0].successful
+    assert rig.node.set_parameters([Parameter("engine_profile", value=[0.0, 1000.0, 1.0, 2000.0])])[0].successful
+    assert not rig.node.set_parameters([Parameter("engine_profile", value=[0.0, 1000.0, 1.0])])[0].successful
+    rig.node.set_parameters([Parameter("engine_speed_mode", value="ok")])
+    rig.step(0.1)
+    assert [f.rpm for f in rig.frames if isinstance(f, EngineSpeed)][-1] == 1400.0  # t = 0.4 s on the profile
+
+
+def test_hidden_effects_reach_the_plant(ctx):
+    r = Rig(ctx, overrides=[Parameter("effects.deadzone", value=0.3), Parameter("effects.extra_delay", value=0.2),
+                            Parameter("noise", value=False)])
+    try:
+        assert r.node.sim.plant.pump.effects.deadzone == 0.3
+        assert list(r.node.sim.plant.dead_time.steps) == [20] * 4  # (0.1 + 0.2 - 0.1) / 0.01
+        r.step(1.0, u=[0.25] * 4)  # inside the dead band: nothing moves
+        assert np.all(r.node.sim.trace.speed == 0.0)
+        r.node.set_parameters([Parameter("effects.deadzone", value=0.0)])
+        r.step(1.0, u=[0.25] * 4)
+        assert np.all(r.node.sim.trace.speed > 0.0)
+    finally:
+        r.close()
+
+
+def test_threaded_clock_time_scale_and_true_speed(ctx):
+    r = Rig(ctx, overrides=[Parameter("publish_clock", value=True), Parameter("time_scale", value=4.0)], start=True)
+    probe = rclpy.create_node(f"probe_{uuid.uuid4().hex[:6]}", context=ctx)
+    clocks, true = [], []
+    probe.create_subscription(Clock, "/clock", clocks.append, 10)
+    probe.create_subscription(JointState, topics.TRUE_SPEED, true.append, topics.MEASUREMENTS_QOS)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(probe)
+    ex.add_node(r.node)
+    try:
+        t0 = time.monotonic()
+        sent = 0
+        while time.monotonic() - t0 < 1.0:
+            if r.node.sim.t >= 0.1 * sent:  # commands every 0.1 s of sim time
+                for f in r.sender.frames([0.5] * 4):
+                    r.bus.send(f)
+                sent += 1
+            ex.spin_once(timeout_sec=0.005)
+        wall = time.monotonic() - t0
+        sim_t = clocks[-1].clock.sec + clocks[-1].clock.nanosec * 1e-9
+        assert 2.5 < sim_t / wall < 4.5, f"sim {sim_t:.2f} s in {wall:.2f} s wall"
+        assert true and true[-1].name == ["wheel_1", "wheel_2", "wheel_3", "wheel_4"]
+        assert abs(true[-1].header.stamp.sec + true[-1].header.stamp.nanosec * 1e-9 - sim_t) < 0.2
+        assert all(v > 0 for v in true[-1].velocity) and true[-1].effort[0] == pytest.approx(128 / 255)
+        r.drain()
+        assert sum(isinstance(f, EncoderFrame) for f in r.frames) > 0.8 * 4 * 50 * sim_t
+    finally:
+        probe.destroy_node()
+        r.close()
+        ex.shutdown()
+
+
+@pytest.mark.parametrize("overrides,match", [
+    ([Parameter("time_scale", value=2.0)], "time_scale.*publish_clock"),
+    ([Parameter("internal_step", value=0.5)], r"internal_step.*\[0.0005, 0.1\]"),
+    ([Parameter("engine_profile", value=[0.0, 700.0, 1.0])], "engine_profile.*pairs"),
+    ([Parameter("engine_speed_mode", value="bad")], "engine_speed_mode.*one of ok, error"),
+    ([Parameter("encoder_rate", value=30.0)], "encoder_rate.*multiple"),
+    ([Parameter("wheel_1.a", value=1.5)], r"wheel_1.a.*\[0, 1\]"),
+])
+def test_bad_parameters_stop_the_node(ctx, overrides, match):
+    with pytest.raises(ParameterError, match=match):
+        PlantSimNode(context=ctx, start=False, parameter_overrides=[
+            Parameter("interface", value="virtual"), Parameter("channel", value="bad"), *overrides])
+
+
+def test_main_exits_0_on_sigterm():
+    import os
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]), ROS_DOMAIN_ID=str(DOMAIN),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    proc = subprocess.Popen([sys.executable, "-m", "hydrodrive_ros.nodes.plant_sim", "--ros-args", "-p",
+                             "interface:=virtual", "-p", "channel:=main"], env=env, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(2.5)
+        assert proc.poll() is None, proc.stderr.read()
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=15) == 0
+        assert "Traceback" not in proc.stderr.read()
+    finally:
+        proc.kill()
