@@ -44,4 +44,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Run the imported module's main: under ``python -m`` this file is ``__main__``, and its UserError
+    # would be a different class from the ``hydrodrive_ros.cli.UserError`` the subcommands raise.
+    from hydrodrive_ros.cli import main as _main
+
+    sys.exit(_main())
