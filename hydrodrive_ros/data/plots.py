@@ -1,0 +1,144 @@
+"""PNG plots of the workflows (matplotlib, Agg backend)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from hydrodrive_ros.data import signatures
+from hydrodrive_ros.data.discrepancy import DiscrepancyResult
+from hydrodrive_ros.data.identification import Identification
+from hydrodrive_ros.data.log_table import LogTable
+
+
+def _window(result: DiscrepancyResult, width_s: float = 60.0) -> slice:
+    """The held-out stretch of ``width_s`` where the baseline residual is largest."""
+    t = result.table.t
+    dt = result.table.sample_time
+    size = int(round(width_s / dt))
+    ho = np.flatnonzero(result.split.holdout)
+    r2 = np.where(result.split.holdout, (result.table.y - result.baseline.y_hat) ** 2, 0.0)
+    if len(ho) <= size:
+        return slice(ho[0], ho[-1] + 1)
+    energy = np.convolve(r2, np.ones(size), mode="valid")
+    start = int(np.argmax(np.where(np.arange(len(energy)) >= ho[0], energy, -1.0)))
+    start = min(max(start, ho[0]), len(t) - size)
+    return slice(start, start + size)
+
+
+def plot_discrepancy(result: DiscrepancyResult, out: str | Path) -> dict[str, Path]:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t, u, y = result.table.t, result.table.u, result.table.y
+    names = ", ".join(result.effect_names) or "no effect added"
+    paths = {}
+
+    w = _window(result)
+    fig, axes = plt.subplots(3, 1, figsize=(11, 8), sharex=True, gridspec_kw={"height_ratios": [3, 3, 1.4]})
+    for ax, y_hat, label, fit in ((axes[0], result.baseline.y_hat, "baseline model", result.baseline.fit_percent),
+                                  (axes[1], result.final.y_hat, f"final model ({names})", result.final.fit_percent)):
+        ax.plot(t[w], y[w], color="0.3", lw=1.0, label="measured y (unsigned)")
+        ax.plot(t[w], y_hat[w], color="C3" if ax is axes[0] else "C2", lw=1.3, label=f"{label}: fit {fit:.1f} %")
+        ax.set_ylabel("speed, m/s")
+        ax.legend(loc="upper right", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0].set_title("Held-out data: measured vs simulated (window with the largest baseline residual)")
+    axes[2].plot(t[w], u[w], color="C0", lw=1.0)
+    axes[2].set_ylabel("u")
+    axes[2].set_xlabel("t, s")
+    axes[2].grid(alpha=0.3)
+    fig.tight_layout()
+    paths["measured_vs_simulated"] = out / "measured_vs_simulated.png"
+    fig.savefig(paths["measured_vs_simulated"], dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    before = result.baseline_diagnostics.regimes
+    after = {r["regime"]: r for r in result.final_diagnostics.regimes}
+    labels = [r["regime"] for r in before]
+    x = np.arange(len(labels))
+    axes[0].barh(x - 0.2, [r["ratio"] for r in before], height=0.4, color="C3", label="baseline")
+    axes[0].barh(x + 0.2, [after.get(n, {}).get("ratio", np.nan) for n in labels], height=0.4, color="C2",
+                 label="final")
+    axes[0].axvline(1.0, color="k", lw=0.8, ls="--")
+    axes[0].set_yticks(x, labels, fontsize=8)
+    axes[0].invert_yaxis()
+    axes[0].set_xlabel("RMS residual / noise RMS (1 = noise floor)")
+    axes[0].set_title("Residual by regime")
+    axes[0].legend(fontsize=8)
+    for key, color in zip(result.baseline_diagnostics.xcorr, ("C0", "C1"), strict=False):
+        xb = result.baseline_diagnostics.xcorr[key]
+        xf = result.final_diagnostics.xcorr[key]
+        axes[1].plot(xb["lags"], xb["values"], color=color, lw=1.4, label=f"{key}, baseline")
+        axes[1].plot(xf["lags"], xf["values"], color=color, lw=1.0, ls="--", label=f"{key}, final")
+    band = result.baseline_diagnostics.xcorr[next(iter(result.baseline_diagnostics.xcorr))]["band_95"]
+    axes[1].axhspan(-band, band, color="0.85")
+    axes[1].set_xlabel("lag, samples of 0.1 s (residual after input)")
+    axes[1].set_ylabel("correlation")
+    axes[1].set_title("Residual-input cross-correlation")
+    axes[1].legend(fontsize=7)
+    axes[1].grid(alpha=0.3)
+    fig.tight_layout()
+    paths["residual_signatures"] = out / "residual_signatures.png"
+    fig.savefig(paths["residual_signatures"], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(11, 3.5))
+    scored = result.split.fit | result.split.holdout
+    for y_hat, label, color in ((result.baseline.y_hat, "baseline", "C3"), (result.final.y_hat, "final", "C2")):
+        ax.semilogy(t, signatures.chi2_series(y - y_hat, result.sigma, scored, result.table.sample_time),
+                    color=color, lw=1.0, label=label)
+    ax.axhline(1.0, color="k", lw=0.8, ls="--", label="noise floor")
+    ax.axvline(result.split.t_split, color="0.4", lw=1.0)
+    ax.text(result.split.t_split, ax.get_ylim()[1], " held out ->", va="top", fontsize=8)
+    ax.set_xlabel("t, s")
+    ax.set_ylabel("chi2 per sample (10 s)")
+    ax.set_title("Where the residual concentrates in time")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    paths["residual_windows"] = out / "residual_windows.png"
+    fig.savefig(paths["residual_windows"], dpi=110)
+    plt.close(fig)
+    return paths
+
+
+def plot_identification(idn: Identification, table: LogTable, out: str | Path) -> dict[str, Path]:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t, y = table.t, table.y
+    fig, axes = plt.subplots(3, 1, figsize=(11, 8), gridspec_kw={"height_ratios": [3, 1.3, 2]})
+    sign = np.sign(idn.v_hat)  # eq. 2's direction from the identified model, as in the paper's Fig. 2
+    size = min(len(t), int(round(150.0 / table.sample_time)))
+    w = slice(0, size)
+    axes[0].plot(t[w], sign[w] * y[w], color="0.3", lw=1.0, label="measured y, sign from eq. 2")
+    axes[0].plot(t[w], idn.v_hat[w], color="C2", lw=1.2, label=f"identified model, fit {idn.fit_percent:.1f} %")
+    if table.v_ref is not None:
+        axes[0].plot(t[w], table.v_ref[w], color="C1", lw=0.8, ls="--", label="reference v_ref")
+    axes[0].set_ylabel("speed, m/s")
+    axes[0].legend(fontsize=8)
+    axes[0].grid(alpha=0.3)
+    axes[0].set_title("Identification: open-loop response (first 150 s)")
+    axes[1].plot(t[w], table.u[w], color="C0", lw=1.0)
+    axes[1].set_ylabel("u")
+    axes[1].grid(alpha=0.3)
+    use = idn.linear & (idn.y_hat > 0.3)
+    rel = (y[use] - idn.y_hat[use]) / idn.y_hat[use]
+    k = idn.estimates["k_noise"].value
+    axes[2].hist(rel, bins=80, density=True, color="C0", alpha=0.7, label="relative residual (eq. 3)")
+    xs = np.linspace(rel.min(), rel.max(), 200) if len(rel) else np.zeros(0)
+    if k > 0 and len(xs):
+        axes[2].plot(xs, np.exp(-0.5 * (xs / k) ** 2) / (k * np.sqrt(2 * np.pi)), color="C3",
+                     label=f"Gaussian, k_noise = {k:.3f}")
+    axes[2].set_xlabel("(y - y_model) / y_model")
+    axes[2].legend(fontsize=8)
+    fig.tight_layout()
+    path = out / "identification.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return {"identification": path}

@@ -1,0 +1,156 @@
+"""rosbag2 recordings of the nodes' topics into the log table (``rosbags`` library, no ROS needed).
+
+Topics (hydrodrive_ros/nodes/topics.py, all sensor_msgs/JointState):
+``/hydrodrive/pump_command`` effort[i] = u of wheel name[i]; ``/hydrodrive/measured_speed``
+velocity[i] = unsigned encoder speed (m/s) over the sample ending at the stamp;
+``/hydrodrive/engine_speed`` velocity[0] = engine speed in rev/s (NaN: no valid speed).
+
+Like the candump path, the grid is the wheel's pump commands (one per 0.1 s controller cycle):
+y[k] is the latest measured speed received at or before the command, engine_rpm the latest
+engine speed. Times are the bag's receive times, which order the topics as the controller saw
+them. Rows without a fresh measurement or a valid engine speed become reported gaps.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+
+from hydrodrive_ros.data.log_table import LogError, LogTable, build_table
+
+try:  # the names come from the node contract; it imports rclpy only for the QoS profiles
+    from hydrodrive_ros.nodes.topics import ENGINE_SPEED, MEASURED_SPEED, PUMP_COMMAND
+except ImportError:  # no ROS on this machine: the same names (test_rosbag_log checks they agree)
+    PUMP_COMMAND, MEASURED_SPEED, ENGINE_SPEED = ("/hydrodrive/pump_command", "/hydrodrive/measured_speed",
+                                                  "/hydrodrive/engine_speed")
+
+JOINT_STATE = "sensor_msgs/msg/JointState"
+STALE_MEASUREMENT_S = 0.25
+STALE_ENGINE_S = 0.5
+
+
+def is_rosbag(path: str | Path) -> bool:
+    path = Path(path)
+    return path.is_dir() and (path / "metadata.yaml").is_file()
+
+
+def _typestore():
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def _series(path: Path, wheel: str) -> dict[str, list]:
+    from rosbags.rosbag2 import Reader
+
+    store = _typestore()
+    out: dict[str, list] = {"cmd_t": [], "cmd_u": [], "meas_t": [], "meas_y": [], "eng_t": [], "eng_w": []}
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as exc:  # rosbags raises its own error types for broken bags
+        raise LogError(f"{path}: not a readable rosbag2 directory: {exc}") from exc
+    try:
+        wanted = {PUMP_COMMAND, MEASURED_SPEED, ENGINE_SPEED}
+        connections = [c for c in reader.connections if c.topic in wanted]
+        for c in connections:
+            if c.msgtype != JOINT_STATE:
+                raise LogError(f"{path}: topic {c.topic}: type {c.msgtype}, expected {JOINT_STATE}")
+        found = {c.topic for c in connections}
+        for topic, column in ((PUMP_COMMAND, "u"), (MEASURED_SPEED, "y"), (ENGINE_SPEED, "engine_rpm")):
+            if topic not in found:
+                raise LogError(f"{path}: missing column '{column}': topic {topic} is not in the bag")
+        for connection, stamp, raw in reader.messages(connections=connections):
+            msg = store.deserialize_cdr(raw, connection.msgtype)
+            t = stamp * 1e-9
+            if connection.topic == ENGINE_SPEED:
+                out["eng_t"].append(t)
+                out["eng_w"].append(float(msg.velocity[0]) if len(msg.velocity) else math.nan)
+                continue
+            names = list(msg.name)
+            if wheel not in names:
+                continue
+            i = names.index(wheel)
+            if connection.topic == PUMP_COMMAND:
+                out["cmd_t"].append(t)
+                out["cmd_u"].append(float(msg.effort[i]) if i < len(msg.effort) else math.nan)
+            else:
+                out["meas_t"].append(t)
+                out["meas_y"].append(float(msg.velocity[i]) if i < len(msg.velocity) else math.nan)
+    finally:
+        reader.close()
+    return out
+
+
+def _latest(times: np.ndarray, values: np.ndarray, at: np.ndarray, stale: float) -> np.ndarray:
+    j = np.searchsorted(times, at + 1e-9, side="right") - 1
+    ok = (j >= 0) & (at - times[np.maximum(j, 0)] <= stale)
+    return np.where(ok, values[np.maximum(j, 0)], np.nan)
+
+
+def read_log(path: str | Path, *, wheel: str = "wheel_1", min_duration: float = 60.0,
+             sample_time: float = 0.1) -> LogTable:
+    """Read a rosbag2 directory into the log table of wheel ``wheel`` (a joint name)."""
+    path = Path(path)
+    if not is_rosbag(path):
+        raise LogError(f"{path}: not a rosbag2 directory (no metadata.yaml)")
+    s = _series(path, wheel)
+    if not s["cmd_t"]:
+        raise LogError(f"{path}: missing column 'u': no {PUMP_COMMAND} message names {wheel!r}")
+    if not s["meas_t"]:
+        raise LogError(f"{path}: missing column 'y': no {MEASURED_SPEED} message names {wheel!r}")
+    t_cmd = np.asarray(s["cmd_t"])
+    u = np.asarray(s["cmd_u"])
+    y = _latest(np.asarray(s["meas_t"]), np.asarray(s["meas_y"]), t_cmd, STALE_MEASUREMENT_S)
+    rpm = _latest(np.asarray(s["eng_t"]), np.asarray(s["eng_w"]) * 60.0, t_cmd, STALE_ENGINE_S)
+    reasons = []
+    invalid = np.zeros(len(t_cmd), dtype=bool)
+    for bad, why in ((~np.isfinite(y), "no fresh measured speed"), (~np.isfinite(rpm), "no valid engine speed"),
+                     (~np.isfinite(u), "no command value")):
+        if bad.any():
+            reasons.append(why)
+        invalid |= bad
+    columns = {"t": np.round(t_cmd - t_cmd[0], 4), "u": np.nan_to_num(u), "engine_rpm": np.nan_to_num(rpm),
+               "y": np.nan_to_num(y)}
+    return build_table(str(path), columns, list(range(1, len(t_cmd) + 1)), sample_time=sample_time,
+                       invalid=invalid, invalid_reason=f"sample(s) without a valid measurement ({', '.join(reasons)})",
+                       min_duration=min_duration,
+                       notes=[f"rows are {PUMP_COMMAND} messages of {wheel} (line = message number)"])
+
+
+def write_bag(path: str | Path, t: Iterable[float], u: Iterable[float], y: Iterable[float],
+              engine_rpm: Iterable[float], wheels: tuple[str, ...] = ("wheel_1",), *,
+              measurement_lead: float = 0.005, t0: float = 1_700_000_000.0) -> None:
+    """Write a bag of the three topics (one wheel column per entry of ``wheels``, same values).
+
+    The measurement of sample k is received ``measurement_lead`` s before the command of k, as
+    the controller publishes u[k] after reading y[k]. For tests, examples and tools.
+    """
+    from rosbags.rosbag2 import Writer
+
+    store = _typestore()
+    JointState = store.types[JOINT_STATE]
+    Header = store.types["std_msgs/msg/Header"]
+    Time = store.types["builtin_interfaces/msg/Time"]
+
+    def joint(stamp: float, names: list[str], velocity: list[float], effort: list[float]):
+        sec = int(stamp)
+        header = Header(stamp=Time(sec=sec, nanosec=int(round((stamp - sec) * 1e9))), frame_id="")
+        return JointState(header=header, name=names, position=np.zeros(0), velocity=np.asarray(velocity, float),
+                          effort=np.asarray(effort, float))
+
+    with Writer(Path(path), version=9) as writer:
+        conns = {topic: writer.add_connection(topic, JOINT_STATE, typestore=store)
+                 for topic in (MEASURED_SPEED, ENGINE_SPEED, PUMP_COMMAND)}
+        n = len(wheels)
+        for tk, uk, yk, rk in zip(t, u, y, engine_rpm, strict=True):
+            tm = t0 + tk - measurement_lead
+            stamp_ns = lambda s: int(round(s * 1e9))  # noqa: E731
+            msgs = ((MEASURED_SPEED, tm, joint(tm, list(wheels), [yk] * n, [])),
+                    (ENGINE_SPEED, tm, joint(tm, ["engine"], [rk / 60.0], [])),
+                    (PUMP_COMMAND, t0 + tk, joint(t0 + tk, list(wheels), [], [uk] * n)))
+            for topic, stamp, msg in msgs:
+                writer.write(conns[topic], stamp_ns(stamp), store.serialize_cdr(msg, JOINT_STATE))
