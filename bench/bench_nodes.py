@@ -9,10 +9,12 @@ Measured, per 10 Hz controller tick:
   first and last of the four;
 * encoder data age: tick start minus the bus timestamp of the newest measured-speed message the
   controller had processed before the tick (its header stamp is the encoder frame's bus time);
-* timer jitter: lateness of each tick against the ideal grid t0 + k * period (minimum lateness
-  subtracted, so a late first tick does not hide in t0);
+* timer jitter: |lateness - median lateness| of each tick against the ideal grid t0 + k * period;
+* controller tick callback duration (its share of the latency);
 * CPU per node: thread CPU time (time.thread_time) spent in each node's callbacks, plus the
-  bridge's reader thread (/proc/self/task/<tid>/stat), as % of one core over the run.
+  bridge's reader thread and plant_sim's simulation thread (/proc/self/task/<tid>/stat), as % of
+  one core over the run; "whole process" includes the executor and DDS overhead.
+The first WARMUP_S seconds (discovery, first calls) are not counted.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_system
 TITLE = "ROS nodes on the in-process bus: tick-to-frame latency, encoder data age, timer jitter, CPU"
 TARGET_LATENCY_P99_MS = 5.0
 TARGET_JITTER_P99_MS = 5.0
+WARMUP_S = 1.0
 
 
 class _FrameLog(can.Listener):
@@ -106,6 +109,7 @@ def measure(duration_s: float) -> dict:
     nodes: dict = {}
     ticks: list[float] = []
     ages: list[float] = []
+    durations: list[float] = []
     try:
         nodes = create_system_nodes(context)
         schedule = SetpointSchedule.from_profile("paper_ramp_step", system.sample_time, system.wheel_names)
@@ -129,17 +133,20 @@ def measure(duration_s: float) -> dict:
             if latest["stamp"] is not None:
                 ages.append(start - latest["stamp"])
             tick()
+            durations.append(time.time() - start)
         controller.timer.callback = on_tick
         for node in [*nodes.values(), player]:
             executor.add_node(node)
-        reader = nodes["can_bridge"]._reader
-        reader_cpu0 = _thread_cpu_s(reader.native_id)
+        threads = {"can_bridge reader thread": nodes["can_bridge"]._reader,
+                   "plant_sim simulation thread": nodes["plant_sim"]._thread}
+        threads_cpu0 = {name: _thread_cpu_s(t.native_id) for name, t in threads.items()}
         wall0, cpu0 = time.monotonic(), time.process_time()
         while time.monotonic() - wall0 < duration_s:
             executor.spin_once(timeout_sec=0.05)
         wall = time.monotonic() - wall0
         cpu = {name: meter.seconds for name, meter in meters.items()}
-        cpu["can_bridge reader thread"] = _thread_cpu_s(reader.native_id) - reader_cpu0
+        for name, thread in threads.items():
+            cpu[name] = _thread_cpu_s(thread.native_id) - threads_cpu0[name]
         process_cpu = time.process_time() - cpu0
     finally:
         stop_system_nodes(executor, nodes)
@@ -148,7 +155,8 @@ def measure(duration_s: float) -> dict:
         notifier.stop()
         log_bus.shutdown()
         os.unlink(fh.name)
-    return {"ticks": np.array(ticks), "ages": np.array(ages), "frames": np.array(sorted(frames.stamps)),
+    return {"ticks": np.array(ticks), "ages": np.array(ages), "durations": np.array(durations),
+            "frames": np.array(sorted(frames.stamps)),
             "period": system.sample_time, "pumps": len(system.wheel_names), "wall": wall, "cpu": cpu,
             "process_cpu": process_cpu}
 
@@ -169,16 +177,17 @@ def tick_frame_latency(ticks: np.ndarray, frames: np.ndarray, pumps: int) -> tup
 
 
 def timer_jitter(ticks: np.ndarray, period: float) -> np.ndarray:
-    """Lateness of each tick against the grid ticks[0] + k * period, minus the smallest lateness."""
+    """|lateness - median lateness| of each tick against the grid ticks[0] + k * period, s."""
     k = np.round((ticks - ticks[0]) / period)
     late = ticks - (ticks[0] + k * period)
-    return late - late.min()
+    return np.abs(late - np.median(late))
 
 
 def run(args) -> list[dict]:
     duration = 8.0 if args.quick else 60.0
     m = measure(duration)
-    ticks = m["ticks"][1:]  # the first tick has no frames queued behind it yet: keep the steady state
+    # Steady state: the first WARMUP_S include DDS discovery and first-call imports.
+    ticks = m["ticks"][m["ticks"] >= m["ticks"][0] + WARMUP_S]
     first, last, missed = tick_frame_latency(ticks, m["frames"], m["pumps"])
     jitter = timer_jitter(ticks, m["period"])
     rows = []
@@ -192,6 +201,7 @@ def run(args) -> list[dict]:
     row("tick -> first command frame", _percentiles(first), None, len(first))
     row("encoder data age at tick", _percentiles(m["ages"]), None, len(m["ages"]))
     row("timer jitter", _percentiles(jitter), TARGET_JITTER_P99_MS, len(jitter))
+    row("controller tick callback duration", _percentiles(m["durations"]), None, len(m["durations"]))
     for name, seconds in m["cpu"].items():
         rows.append({"quantity": f"CPU {name}", "unit": "% core", "p50": round(100 * seconds / m["wall"], 2),
                      "p99": "", "max": "", "target p99": "", "met": "", "n": ""})

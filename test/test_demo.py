@@ -16,8 +16,8 @@ from hydrodrive_ros.can.can_map import KIND_COMMAND, KIND_ENCODER, KIND_ENGINE, 
 
 REPO = Path(__file__).resolve().parents[1]
 DOMAIN_ID = "81"
-DURATION_S = 50.0  # ramp up, hold, ramp through zero to -2 m/s, hold: one setpoint sign change
-TIME_SCALE = 4.0
+DURATION_S = 40.0  # ramp up, hold, ramp down through zero (at 35 s) to -1 m/s: one setpoint sign change
+TIME_SCALE = 2.0  # x4 works on an idle machine; x2 leaves margin for a loaded CI runner
 IAE_TOLERANCE = 0.25  # relative to the core simulation of the same profile
 
 

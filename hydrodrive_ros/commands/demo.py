@@ -26,6 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--time-scale", type=float, default=2.0,
                         help="sim seconds per wall second published by plant_sim on /clock (default: %(default)s)")
     parser.add_argument("--engine-rpm", type=float, default=1500.0, help="engine speed, rpm (default: %(default)s)")
+    parser.add_argument("--seed", type=int, default=0, help="plant_sim noise seed, -1 for a random one")
     parser.add_argument("--plant-param", action="append", default=[], metavar="NAME=VALUE",
                         help="extra plant_sim parameter, e.g. a hidden effect: deadzone=0.08 (repeatable)")
     parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="parameter YAML (default: %(default)s)")
@@ -51,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     if args.engine_rpm <= 0:
         raise UserError(f"--engine-rpm {args.engine_rpm}: must be > 0")
     opts = DemoOptions(out=args.out, bus=args.bus, profile=args.profile, duration_s=args.duration,
-                       time_scale=args.time_scale, engine_rpm=args.engine_rpm,
+                       time_scale=args.time_scale, engine_rpm=args.engine_rpm, seed=args.seed,
                        plant_params=parse_plant_params(args.plant_param), config=args.config)
     try:
         outcome = run_demo(opts)

@@ -40,6 +40,7 @@ from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_system
 from hydrodrive_ros.simulation import simulate_closed_loop
 
 NODE_NAMES = ("plant_sim", "can_bridge", "controller")
+EFFECT_NAMES = ("deadzone", "saturation", "reverse_gain_ratio", "rate_limit", "extra_delay")
 STOP_ORDER = ("controller", "can_bridge", "plant_sim")  # controller neutral first, the pump side last
 
 
@@ -55,6 +56,7 @@ class DemoOptions:
     duration_s: float | None = None  # None: the whole profile
     time_scale: float = 2.0  # sim-s per wall-s
     engine_rpm: float = 1500.0
+    seed: int = 0  # plant_sim noise seed (-1: random)
     plant_params: dict[str, object] = field(default_factory=dict)
     config: Path = DEFAULT_CONFIG
     startup_timeout_s: float = 20.0
@@ -83,7 +85,8 @@ def node_parameters(opts: DemoOptions, interface: str, channel: str) -> dict[str
     """Per-node parameter overrides (a ROS params file, on top of config/hydrodrive.yaml)."""
     bus = {"interface": interface, "channel": channel}
     plant = {**bus, "use_sim_time": False, "publish_clock": True, "time_scale": float(opts.time_scale),
-             "engine_rpm": float(opts.engine_rpm), **opts.plant_params}
+             "engine_rpm": float(opts.engine_rpm), "seed": int(opts.seed),
+             **{plant_parameter_name(k): v for k, v in opts.plant_params.items()}}
     return {
         "plant_sim": {"ros__parameters": plant},
         "can_bridge": {"ros__parameters": {**bus, "use_sim_time": True}},
@@ -203,9 +206,8 @@ def _run_in_process(opts: DemoOptions, schedule: SetpointSchedule, recorder: Dem
         while not progress.done(player):
             executor.spin_once(timeout_sec=0.05)
             progress(player)
-        player.stop()
-        _spin_for(executor, 0.3)  # the controller's last tick and the bridge's frames reach the bus
     finally:
+        # The player keeps publishing (zeros after the profile) until the controller has stopped.
         stop_system_nodes(executor, nodes)
         executor.shutdown()
         context.try_shutdown()
@@ -227,8 +229,13 @@ def _spin_for(executor, seconds: float) -> None:
         executor.spin_once(timeout_sec=0.02)
 
 
+def plant_parameter_name(name: str) -> str:
+    """Hidden effects are plant_sim's ``effects.*`` parameters: 'deadzone' means 'effects.deadzone'."""
+    return name if "." in name or name not in EFFECT_NAMES else f"effects.{name}"
+
+
 def _check_plant_params(plant, params: dict[str, object]) -> None:
-    unknown = [k for k in params if not plant.has_parameter(k)]
+    unknown = [k for k in params if not plant.has_parameter(plant_parameter_name(k))]
     if unknown:
         raise DemoError(f"--plant-param: plant_sim has no parameter {', '.join(map(repr, unknown))}")
 
@@ -256,8 +263,6 @@ def _run_processes(opts: DemoOptions, schedule: SetpointSchedule, recorder: Demo
             for name, proc in procs.items():
                 if proc.poll() is not None:
                     raise DemoError(f"{name} exited with {proc.returncode} (log: {opts.out / (name + '.log')})")
-        player.stop()
-        _spin_for(executor, 0.3)
     finally:
         for name in STOP_ORDER:
             proc = procs.get(name)
