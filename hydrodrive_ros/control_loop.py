@@ -329,13 +329,14 @@ class ControlLoop:
     # -- reporting ---------------------------------------------------------------------------
 
     def wheel_statuses(self, result: TickResult, prefix: str) -> list[Status]:
-        """Per-wheel state for WHEEL_STATE: mode, beta, speed_estimate, u, setpoint."""
+        """Per-wheel state for WHEEL_STATE: mode, beta, speed_estimate, u, setpoint (m/s) and
+        encoder_age (s, age of the encoder data this tick used; inf = none yet)."""
         out = []
         for i, name in enumerate(self.names):
             level = ERROR if result.health.neutral[i] else OK
             values = {"mode": result.modes[i], "beta": _fmt(result.beta[i]),
                       "speed_estimate": _fmt(result.speed_estimate[i]), "u": _fmt(result.u[i]),
-                      "setpoint": _fmt(result.r[i])}
+                      "setpoint": _fmt(result.r[i]), "encoder_age": _fmt(result.health.encoder_age[i])}
             out.append(Status(f"{prefix}{name}", level, result.modes[i], values, name))
         return out
 

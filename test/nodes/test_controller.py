@@ -11,10 +11,12 @@ import signal
 import subprocess
 import sys
 import time
+from itertools import pairwise
 from pathlib import Path
 
 import pytest
 import rclpy
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -149,7 +151,7 @@ def test_pump_command_at_10_hz_stamped_with_tick_time(rig):
     rig.spin_for(1.5)
     wall = time.monotonic() - wall
     stamps = [t for t, _ in rig.commands[start:]]
-    periods = [b - a for a, b in zip(stamps, stamps[1:], strict=False)]
+    periods = [b - a for a, b in pairwise(stamps)]
     rate = len(stamps) / wall
     assert 9.0 <= rate <= 11.0, f"{rate:.2f} commands/s"
     assert sum(periods) / len(periods) == pytest.approx(0.1, abs=0.003), periods
@@ -170,8 +172,7 @@ def test_neutral_within_one_cycle_of_stale_data_then_soft_with_reset(rig):
     neutral_at = rig.commands[-1][0]
     latency = neutral_at - last
     assert 0.3 < latency <= 0.3 + 0.1 + 0.02, f"neutral {latency:.3f} s after the last encoder data"
-    before = [t for t, e in rig.commands if t < neutral_at][-1:]
-    assert before and rig.commands[-2][1] != [0.0] * 4, "not neutral before the data was 0.3 s old"
+    assert rig.commands[-2][1] != [0.0] * 4, "not neutral before the data was 0.3 s old"
     rig.spin_until(lambda: any(s.level == ERROR for s in rig.diagnostic("encoder data", n_diag)), 1.0,
                    "/diagnostics ERROR for stale encoder data")
     assert rig.states[-1][1]["wheel_1"]["mode"] == "neutral"
@@ -200,6 +201,8 @@ def test_engine_speed_not_available_is_neutral_and_reported(rig):
 
 
 def test_nan_setpoint_rejected_previous_kept(rig):
+    # A long timeout, so that the check below cannot see the timeout ramp on a slow machine.
+    assert rig.controller.set_parameters([Parameter("setpoint_timeout", value=5.0)])[0].successful
     rig.setpoint = 0.8
     rig.spin_until(lambda: rig.states and float(rig.states[-1][1]["wheel_1"]["setpoint"]) == pytest.approx(0.8),
                    5.0, "setpoint 0.8")
@@ -238,7 +241,7 @@ def test_setpoints_stop_ramp_to_zero(rig):
     # 1 m/s at 1 m/s^2 after the 0.5 s timeout: zero about 1.5 s after the last setpoint
     zero_at = next(t for t, r in trace if r == 0.0)
     assert 1.35 <= zero_at <= 1.75, trace
-    drops = [a - b for (_, a), (_, b) in zip(trace, trace[1:], strict=False) if a > b]
+    drops = [a - b for (_, a), (_, b) in pairwise(trace) if a > b]
     assert max(drops) == pytest.approx(0.1, abs=0.011), drops
 
 
@@ -290,21 +293,62 @@ def test_sim_time_ticks_on_clock(context):
     wall_start = None
     while time.monotonic() < end and len(rig.commands) < 25:
         rig.sim_now += 0.01  # 2x real time: 10 ms of sim time every 5 ms
-        rig.clock_pub.publish(Clock(clock=rig.node.get_clock().now().to_msg().__class__(
-            sec=int(rig.sim_now), nanosec=int(round((rig.sim_now % 1) * 1e9)) % 1_000_000_000)))
+        sec = int(rig.sim_now)
+        rig.clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=int(round((rig.sim_now - sec) * 1e9)) % 10**9)))
         if round(rig.sim_now * 100) % 10 == 0:
             rig.publish_inputs()
         rig.spin_for(0.005)
         if wall_start is None and rig.commands:
             wall_start, first = time.monotonic(), len(rig.commands)
     stamps = [t for t, _ in rig.commands]
-    periods = [b - a for a, b in zip(stamps, stamps[1:], strict=False)]
+    periods = [b - a for a, b in pairwise(stamps)]
     assert len(stamps) >= 20, stamps
     assert sum(periods) / len(periods) == pytest.approx(0.1, abs=0.01), periods  # sim seconds
     assert stamps[-1] < 10.0  # stamps are sim time, not wall time
     wall_rate = (len(rig.commands) - first) / (time.monotonic() - wall_start)
     assert wall_rate > 13.0, f"{wall_rate:.1f} ticks per wall second at 2x"
     assert any(e[0] != 0.0 for _, e in rig.commands[-5:]), "fresh sim-time data drives the pump"
+    rig.executor.remove_node(controller)
+    controller.destroy_node()
+    rig.close()
+
+
+def open_loop_node(context, path, **extra):
+    params = [Parameter("mode", value="open_loop"), Parameter("open_loop_file", value=str(path)),
+              Parameter("open_loop_wheels", value=["wheel_2"])]
+    params += [Parameter(k, value=v) for k, v in extra.items()]
+    return ControllerNode(context=context, parameter_overrides=params)
+
+
+def test_open_loop_plays_experiment_and_reports_progress(context, tmp_path):
+    path = tmp_path / "experiment.csv"
+    path.write_text("t,u,engine_rpm\n" + "".join(f"{k / 10:.1f},{(k + 1) / 10:.1f},745\n" for k in range(5)))
+    controller = open_loop_node(context, path)
+    rig = Rig(context, controller)
+    rig.spin_until(lambda: any(s.message == "finished" for s in rig.diagnostic("open loop")), 5.0, "finished")
+    played = [e[1] for _, e in rig.commands if e[1] != 0.0]
+    assert played == pytest.approx([0.1, 0.2, 0.3, 0.4, 0.5]), played
+    assert all(e[0] == e[2] == e[3] == 0.0 for _, e in rig.commands)
+    assert rig.commands[-1][1] == [0.0] * 4
+    running = [values(s) for s in rig.diagnostic("open loop") if s.message == "running"]
+    assert running and running[0]["engine_rpm requested"] == "745" and running[0]["file"] == str(path)
+    rig.executor.remove_node(controller)
+    controller.destroy_node()
+    rig.close()
+
+
+def test_open_loop_over_max_speed_aborts(context, tmp_path):
+    path = tmp_path / "experiment.csv"
+    path.write_text("t,u,engine_rpm\n" + "".join(f"{k / 10:.1f},0.5,745\n" for k in range(100)))
+    controller = open_loop_node(context, path, max_speed=1.0)
+    rig = Rig(context, controller)
+    rig.spin_until(lambda: rig.commands and rig.commands[-1][1][1] == 0.5, 5.0, "playing")
+    rig.speed = 1.5
+    rig.spin_until(lambda: any(s.level == ERROR and s.message.startswith("aborted")
+                               for s in rig.diagnostic("open loop")), 2.0, "abort reported")
+    rig.speed = 0.5
+    rig.spin_for(0.3)
+    assert rig.commands[-1][1] == [0.0] * 4
     rig.executor.remove_node(controller)
     controller.destroy_node()
     rig.close()
