@@ -1,0 +1,114 @@
+"""``hydrodrive analyze``: reproduce the paper's analysis (Fig. 4, margin gain, Fig. 7, Fig. 6)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hydrodrive_ros.analysis.bode import bode
+from hydrodrive_ros.analysis.comparison import compare
+from hydrodrive_ros.analysis.describing_function import describing_function
+from hydrodrive_ros.analysis.margin import margin_search
+from hydrodrive_ros.cli import UserError
+from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_system
+
+HELP = "reproduce the paper's analysis: describing function, margin gain, Bode diagram, controller comparison"
+
+DF_OMEGAS = (0.5, 1.0, 2.0, 4.0, 8.0)  # rad/s
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", default=str(DEFAULT_CONFIG), help="parameter YAML (default: %(default)s)")
+    parser.add_argument("--wheel", type=int, default=1, help="wheel number 1..N of config wheel_names (default: 1)")
+    parser.add_argument("--engine-rpm", type=float, default=745.0,
+                        help="engine speed, rpm (default: %(default)s, the paper's test speed)")
+    parser.add_argument("--json", type=Path, help="write the results to this JSON file")
+    parser.add_argument("--plots", type=Path, help="write PNG figures into this directory")
+    parser.add_argument("--quick", action="store_true", help="coarser grids (margin step 0.1, fewer frequencies)")
+
+
+def run(args: argparse.Namespace) -> int:
+    system = load_system(args.config)
+    names = system.wheel_names
+    if not 1 <= args.wheel <= len(names):
+        raise UserError(f"--wheel: {args.wheel} is not a wheel number (1..{len(names)}: {', '.join(names)})")
+    if not args.engine_rpm > 0:
+        raise UserError(f"--engine-rpm: {args.engine_rpm} must be positive")
+    name = names[args.wheel - 1]
+    wheel, dt = system.wheels[name], system.sample_time
+    common = {"engine_rpm": args.engine_rpm, "dt": dt, "encoder": system.encoder}
+    started = time.perf_counter()
+
+    _progress("describing function (Fig. 4)")
+    amplitudes = np.logspace(-1.3, 0.9, 12 if args.quick else 30)
+    df = describing_function(amplitudes, DF_OMEGAS, wheel.backlash)
+    factors = np.arange(1.0, 3.001, 0.1 if args.quick else 0.05)
+    margin = margin_search(wheel, system.control, factors=factors, realisations=1 if args.quick else 3,
+                           progress=True, **common)
+    omegas = np.logspace(-1, 1, 17 if args.quick else 41)
+    bode_result = bode(wheel, system.control, omegas_rad_s=omegas, progress=True, **common)
+    _progress("closed-loop comparison (Fig. 6)")
+    comparison = compare(wheel, system.control, **common)
+    closed_loop = comparison.figures()
+
+    report = {
+        "wheel": name,
+        "engine_rpm": args.engine_rpm,
+        "quick": bool(args.quick),
+        "margin_gain": margin.margin_gain,
+        "limit_cycle_rad_s": margin.limit_cycle_rad_s,
+        "margin": margin.to_json(),
+        "bode": bode_result.to_json(),
+        "describing_function": df.to_json(),
+        "closed_loop": closed_loop,
+    }
+    print(summary(report))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=1))
+        print(f"results written to {args.json}")
+    if args.plots:
+        from hydrodrive_ros.analysis import plots  # matplotlib only when figures are asked for
+
+        _progress("plots")
+        args.plots.mkdir(parents=True, exist_ok=True)
+        written = [
+            plots.describing_function_png(df, args.plots / "describing_function.png"),
+            plots.margin_png(margin, args.plots / "margin.png"),
+            plots.bode_png(bode_result, args.plots / "bode.png"),
+            plots.comparison_png(comparison, args.plots / "comparison.png"),
+        ]
+        print("plots: " + ", ".join(str(p) for p in written))
+    _progress(f"done in {time.perf_counter() - started:.1f} s")
+    return 0
+
+
+def summary(report: dict) -> str:
+    m, b = report["margin"], report["bode"]
+    lines = [
+        f"analysis of {report['wheel']} at {report['engine_rpm']:g} rpm",
+        f"margin gain (factor on eq. 6): {_fmt(report['margin_gain'])}  (paper: about 1.8)",
+        f"limit cycle at the margin: {_fmt(report['limit_cycle_rad_s'])} rad/s  (paper: 2.0 rad/s)",
+        f"loop gain K*omega*k_i at the margin: {_fmt(m['loop_gain_at_margin'])} per sample "
+        f"(linear loop without backlash: 1.0)",
+        f"Bode r -> v: gain peak {max(b['gain_db']):.1f} dB at {b['peak_rad_s']:.2f} rad/s  (paper: 2.1 rad/s)",
+        "",
+        f"{'controller':<12} {'IAE m':>8} {'sign chg':>9} {'limit cycle':>12}",
+    ]
+    for variant, row in report["closed_loop"].items():
+        lines.append(f"{variant:<12} {row['iae_m']:>8.3f} {row['sign_changes']:>9d} "
+                     f"{'yes' if row['limit_cycle'] else 'no':>12}")
+    return "\n".join(lines)
+
+
+def _fmt(value) -> str:
+    return "none found" if value is None else f"{value:g}"
+
+
+def _progress(message: str) -> None:
+    print(f"analyze: {message}", file=sys.stderr, flush=True)
