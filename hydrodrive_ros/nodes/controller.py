@@ -129,7 +129,9 @@ class ControllerNode(Node):
         path = default_config_path()
         defaults: SystemConfig | None = load_system(path) if path else None
         names = self._declare_wheel_names(overrides, defaults)
-        for spec in parameter_specs(defaults, names):
+        specs = parameter_specs(defaults, names)
+        self._param_names = [s.name for s in specs]
+        for spec in specs:
             value = overrides[spec.name].value if spec.name in overrides else spec.default
             check_value(spec, value)
             if spec.kind == "double" and isinstance(value, int):
@@ -150,7 +152,7 @@ class ControllerNode(Node):
         return names
 
     def _values(self) -> dict[str, Any]:
-        return {name: p.value for name, p in self._parameters.items()}
+        return {p.name: p.value for p in self.get_parameters(self._param_names)}
 
     def _on_set_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
         values = self._values()
