@@ -228,7 +228,6 @@ def run_discrepancy(table: LogTable, model: WheelModel, *, settings: Discrepancy
     k0 = wf.k_noise_of(base_pred, model.wheel.k_noise)
     sigma0 = wf.sigma_for(base_pred, k0)
     baseline = wf.evaluate([params], [2], sigma0)[0]
-    baseline_diag = wf.diagnostics(baseline.y_hat, sigma0)
     rounds: list[Round] = []
     remaining = list(s.candidates)
     accepted_names: list[str] = []
@@ -299,6 +298,8 @@ def run_discrepancy(table: LogTable, model: WheelModel, *, settings: Discrepancy
     k_final = wf.k_noise_of(final.y_hat, model.wheel.k_noise)
     if model_out is not model:
         model_out = effects.to_model({**effects.model_params(model_out), "k_noise": round(k_final, 4)})
+    # both signatures against the noise level of the final model: the best estimate there is
+    baseline_diag = wf.diagnostics(baseline.y_hat, wf.sigma_for(baseline.y_hat, k_final))
     final_diag = wf.diagnostics(final.y_hat, wf.sigma_for(final.y_hat, k_final))
     return DiscrepancyResult(table, wf.split, s, model, model_out, baseline, final, rounds, sigma0,
                              baseline_diag, final_diag, k0)

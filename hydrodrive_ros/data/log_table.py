@@ -13,7 +13,6 @@ which are listed in ``gaps`` and ``notes`` so that nothing is dropped silently.
 from __future__ import annotations
 
 import itertools
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -137,8 +136,7 @@ def build_table(
             k = back[0] + 1
             raise LogError(f"{source}: line {lines[k]}: column 't': time not increasing "
                            f"({t[k]:g} s after {t[k - 1]:g} s)")
-        regular = steps[steps <= GAP_FACTOR * sample_time]
-        period = float(np.median(regular)) if len(regular) else math.inf
+        period = float(np.median(steps))
         if abs(period - sample_time) > 0.05 * sample_time:
             raise LogError(f"{source}: column 't': wrong sample period {period:g} s (expected {sample_time:g} s)")
         short = np.flatnonzero(steps < SHORT_FACTOR * sample_time)

@@ -55,7 +55,9 @@ def regimes(u: np.ndarray, rpm: np.ndarray, dt: float) -> dict[str, np.ndarray]:
     levels = np.unique(np.round(rpm, -1))
     if 1 < len(levels) <= 6:
         for level in levels:
-            out[f"engine {level:.0f} rpm"] = np.abs(rpm - level) < 5.0
+            exact = np.unique(rpm[np.round(rpm, -1) == level])
+            label = f"{exact[0]:.0f}" if len(exact) == 1 else f"{level:.0f}"
+            out[f"engine {label} rpm"] = np.round(rpm, -1) == level
     else:
         edges = np.quantile(rpm, [1 / 3, 2 / 3])
         out[f"engine < {edges[0]:.0f} rpm"] = rpm < edges[0]
