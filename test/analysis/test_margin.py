@@ -1,0 +1,45 @@
+import numpy as np
+import pytest
+
+from hydrodrive_ros.analysis.margin import dominant_frequency, margin_from_grid, margin_search
+
+
+@pytest.fixture(scope="module")
+def margin(system):
+    # coarse grid, one noise realisation, the reported hold level only: a few seconds
+    return margin_search(system.wheels["wheel_1"], system.control, factors=np.arange(1.0, 3.01, 0.1),
+                         levels=(0.1,), realisations=1, encoder=system.encoder)
+
+
+def test_margin_gain_reproduces_the_paper(margin):
+    assert margin.margin_gain is not None and 1.4 <= margin.margin_gain <= 2.2  # paper: about 1.8
+
+
+def test_limit_cycle_frequency_reproduces_the_paper(margin):
+    assert 1.5 <= margin.limit_cycle_rad_s <= 3.2  # paper: 2.0 rad/s
+
+
+def test_backlash_oscillates_below_the_linear_limit(margin):
+    # without backlash the loop K*omega*k_i/(z-1) * (1-a)/(z-a) is stable up to loop gain 1
+    assert margin.loop_gain_at_margin < 0.9
+    assert not margin.oscillating[0, 0] and margin.oscillating[-1, 0]
+
+
+def test_no_backlash_no_oscillation_at_the_margin(system):
+    import dataclasses
+
+    wheel = dataclasses.replace(system.wheels["wheel_1"], backlash=0.0)
+    result = margin_search(wheel, system.control, factors=[2.0, 2.5], levels=(0.1,), realisations=1)
+    assert result.margin_gain is None and not result.oscillating.any()
+
+
+def test_margin_from_grid_rule():
+    f = np.array([1.0, 1.1, 1.2, 1.3])
+    assert margin_from_grid(f, np.array([False, True, False, True]), f * 2) == (1.3, 2.6)
+    assert margin_from_grid(f, np.array([True] * 4), f) == (1.0, 1.0)
+    assert margin_from_grid(f, np.array([True, True, True, False]), f) == (None, None)
+
+
+def test_dominant_frequency_of_a_sine():
+    t = np.arange(0, 30, 0.1)
+    assert dominant_frequency(np.sin(2.5 * t)[:, None], 0.1)[0] == pytest.approx(2.5, abs=0.01)
