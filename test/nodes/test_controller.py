@@ -247,8 +247,16 @@ def test_setpoints_stop_ramp_to_zero(rig):
 
 def test_runtime_parameter_changes_validated_and_applied(rig):
     c = rig.controller
+    d = c.describe_parameter("control.k_i_stiff")
+    assert (d.floating_point_range[0].from_value, d.floating_point_range[0].to_value) == (0.0, 10.0)
+    assert c.describe_parameter("wheel_1.a").additional_constraints == "allowed range (0, 1)"
+    assert c.describe_parameter("wheel_1.a").read_only
     bad = c.set_parameters([Parameter("control.k_i_stiff", value=-1.0)])[0]
     assert not bad.successful
+    bad = c.set_parameters([Parameter("max_speed", value=0.0)])[0]  # inside the closed ROS range, not (0, 50]
+    assert not bad.successful and bad.reason == "max_speed: 0.0 is outside the allowed range (0, 50]"
+    bad = c.set_parameters([Parameter("open_loop_wheels", value=["wheel_7"])])[0]
+    assert not bad.successful and "open_loop_wheels: 'wheel_7' is not a wheel" in bad.reason
     ro = c.set_parameters([Parameter("wheel_1.K", value=0.2)])[0]
     assert not ro.successful and "read-only" in ro.reason
     ok = c.set_parameters([Parameter("max_speed", value=2.0), Parameter("control.k_i_soft", value=0.05)])
