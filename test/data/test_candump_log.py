@@ -1,0 +1,64 @@
+"""candump path: a bus log from the core plant + CAN map (TractorSim) decodes into the log table,
+and the discrepancy workflow on it names a hidden deadzone (end to end through the CLI)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from hydrodrive_ros.cli import main
+from hydrodrive_ros.data.candump_log import read_log
+from hydrodrive_ros.data.experiment import excitation_for
+from hydrodrive_ros.data.log_table import LogError
+from hydrodrive_ros.data.logs import kind_of
+from hydrodrive_ros.data.report import write_model
+from hydrodrive_ros.data.synthetic import write_bus_log
+from hydrodrive_ros.parameters import PlantEffects, WheelModel
+
+
+@pytest.fixture(scope="module")
+def deadzone_bus_log(tmp_path_factory, wheel1):
+    """240 s of the excitation through the CAN tractor with a hidden deadzone of 0.08."""
+    t, u, rpm = excitation_for(240.0)
+    path = tmp_path_factory.mktemp("bus") / "bus.log"
+    write_bus_log(path, u, rpm, wheel1, effects=PlantEffects(deadzone=0.08), seed=3)
+    return path, u, rpm
+
+
+def test_decoded_table_follows_the_sample_convention(deadzone_bus_log):
+    path, u, rpm = deadzone_bus_log
+    assert kind_of(path) == "candump"
+    table = read_log(path)
+    assert len(table) == len(u)
+    np.testing.assert_allclose(table.u, np.rint(u * 255) / 255, atol=1e-9)  # 8-bit duties on the bus
+    np.testing.assert_allclose(table.engine_rpm[5:], rpm[5:], atol=0.125)  # EEC1: 0.125 rpm/bit
+    assert np.all(table.y >= 0) and table.y.max() > 1.0
+    # the first samples have no encoder frame one sample earlier: reported as a gap, not dropped silently
+    assert table.gaps and any("valid measurement" in n for n in table.notes)
+
+
+def test_bad_line_names_file_and_line(tmp_path):
+    path = tmp_path / "bad.log"
+    path.write_text("(1.000000) vcan0 18FF1020#0000\nnot a frame\n")
+    with pytest.raises(Exception, match=r"bad.log: line 2"):
+        read_log(path)
+
+
+def test_log_without_commands_names_the_missing_column(tmp_path):
+    path = tmp_path / "empty.log"
+    path.write_text("(1.000000) vcan0 123#00\n")
+    with pytest.raises(LogError, match="column 'u' missing"):
+        read_log(path)
+
+
+def test_workflow_names_the_hidden_deadzone_on_the_bus_log(deadzone_bus_log, wheel1, tmp_path, capsys):
+    path, _, _ = deadzone_bus_log
+    model = tmp_path / "model.yaml"
+    write_model(model, WheelModel(wheel1))
+    report = tmp_path / "report"
+    assert main(["discrepancy", str(path), "--model", str(model), "--report", str(report), "--quiet"]) == 0
+    data = json.loads((report / "report.json").read_text())
+    assert data["effects"][0]["name"] == "deadzone"
+    assert data["effects"][0]["parameters_final"]["deadzone"] == pytest.approx(0.08, rel=0.3)
+    assert data["final"]["fit_percent"] > data["baseline"]["fit_percent"] + 5
+    assert "missing effect: deadzone" in capsys.readouterr().out

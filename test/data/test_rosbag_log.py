@@ -1,0 +1,51 @@
+"""rosbag2 path: a bag of the nodes' topics (written with rosbags) reads into the same table."""
+
+import numpy as np
+import pytest
+
+from hydrodrive_ros.data import rosbag_log
+from hydrodrive_ros.data.experiment import excitation_for
+from hydrodrive_ros.data.log_table import LogError
+from hydrodrive_ros.data.logs import kind_of, load_log
+from hydrodrive_ros.data.synthetic import open_loop_table
+
+
+def test_topic_names_follow_the_node_contract():
+    topics = pytest.importorskip("hydrodrive_ros.nodes.topics")
+    assert (rosbag_log.PUMP_COMMAND, rosbag_log.MEASURED_SPEED, rosbag_log.ENGINE_SPEED) == (
+        topics.PUMP_COMMAND, topics.MEASURED_SPEED, topics.ENGINE_SPEED)
+
+
+def test_bag_round_trip_matches_the_csv_table(tmp_path, wheel1):
+    t, u, rpm = excitation_for(120.0)
+    table, _ = open_loop_table(t, u, rpm, wheel1, seed=1)
+    bag = tmp_path / "run_bag"
+    rosbag_log.write_bag(bag, t, u, table.y, rpm, wheels=("wheel_1", "wheel_2"))
+    assert kind_of(bag) == "rosbag"
+    read = load_log(bag, wheel="wheel_2")
+    np.testing.assert_allclose(read.t, t, atol=1e-4)
+    np.testing.assert_allclose(read.u, u)
+    np.testing.assert_allclose(read.y, table.y)
+    np.testing.assert_allclose(read.engine_rpm, rpm, rtol=1e-12)
+
+
+def test_nan_engine_speed_becomes_a_reported_gap(tmp_path, wheel1):
+    t, u, rpm = excitation_for(120.0)
+    table, _ = open_loop_table(t, u, rpm, wheel1, seed=1)
+    rpm = rpm.copy()
+    rpm[300:320] = np.nan  # J1939 error: no valid engine speed for 2 s
+    bag = tmp_path / "gap_bag"
+    rosbag_log.write_bag(bag, t, u, table.y, rpm)
+    read = rosbag_log.read_log(bag)
+    assert len(read.parts) == 2 and len(read.gaps) == 1
+    assert "no valid engine speed" in read.gaps[0].reason
+
+
+def test_unknown_wheel_and_missing_bag(tmp_path, wheel1):
+    t, u, rpm = excitation_for(70.0)
+    bag = tmp_path / "b"
+    rosbag_log.write_bag(bag, t, u, np.abs(u), rpm)
+    with pytest.raises(LogError, match="column 'u'.*'wheel_9'"):
+        rosbag_log.read_log(bag, wheel="wheel_9")
+    with pytest.raises(LogError, match="not a rosbag2 directory"):
+        rosbag_log.read_log(tmp_path)
