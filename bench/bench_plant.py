@@ -8,9 +8,11 @@ of the same (steps, wheels) array. The plant adds everything else: 8-bit quantis
 saturation, the dead time, wheel position, the play operator (backlash), eq. 3 noise with
 Gaussian draws, pulse counting and the unsigned measurement (abs of the sensor travel).
 
-Each side runs ``--repeats`` times, alternating, and the best time of each is reported: the
-machine's memory (first touch of large arrays) makes single runs noisy. ratio = best plant
-time / best lfilter time; target ratio <= 3 at 1,000 wheels x 36,000 steps.
+Each side runs three times (quick: twice), alternating, and the best time of each is
+reported: first touch of the large arrays and other load on the machine make single runs
+noisy. ratio = best plant wall time / best lfilter wall time (the target: <= 3 at 1,000
+wheels x 36,000 steps); ratio_cpu is the same with process CPU time, which other processes
+on a busy machine disturb less.
 """
 
 from __future__ import annotations
@@ -67,19 +69,24 @@ def measure(wheels_n: int, steps: int, repeats: int) -> dict:
     omega = ENGINE_RPM / 60.0
     K = np.array([w.K for w in wheels])
     a = np.array([w.a for w in wheels])
-    best_lfilter = best_plant = np.inf
-    for _ in range(repeats):
-        x = u * omega  # the input of eq. 1, made outside the timing
-        start = time.perf_counter()
-        linear = linear_part(x, K, a)
-        best_lfilter = min(best_lfilter, time.perf_counter() - start)
-        del linear, x
+    best = {"lfilter": [np.inf, np.inf], "plant": [np.inf, np.inf]}  # [wall s, cpu s]
+
+    def timed(name: str, work) -> None:
+        wall, cpu = time.perf_counter(), time.process_time()
+        work()
+        best[name][0] = min(best[name][0], time.perf_counter() - wall)
+        best[name][1] = min(best[name][1], time.process_time() - cpu)
+
+    def full_plant() -> None:
         plant = Plant(wheels, system.sample_time, encoder=system.encoder, noise=True, rng=0)
-        start = time.perf_counter()
         trace = plant.run(u, omega)
         speed_from_pulses(np.diff(trace.pulses, axis=0), system.sample_time, system.encoder)
-        best_plant = min(best_plant, time.perf_counter() - start)
-        del trace
+
+    x = u * omega  # the input of eq. 1, made outside the timing
+    for _ in range(repeats):
+        timed("lfilter", lambda: linear_part(x, K, a))
+        timed("plant", full_plant)
+    best_lfilter, best_plant = best["lfilter"][0], best["plant"][0]
     work = wheels_n * steps
     ratio = best_plant / best_lfilter
     return {
@@ -90,6 +97,7 @@ def measure(wheels_n: int, steps: int, repeats: int) -> dict:
         "lfilter_wsteps_per_s": float(f"{work / best_lfilter:.4g}"),
         "plant_wsteps_per_s": float(f"{work / best_plant:.4g}"),
         "ratio": round(ratio, 2),
+        "ratio_cpu": round(best["plant"][1] / best["lfilter"][1], 2),
         "target": f"<= {TARGET_RATIO:g}",
         "met": bool(ratio <= TARGET_RATIO),
     }

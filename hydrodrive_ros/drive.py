@@ -42,10 +42,10 @@ class FirstOrderLag:
         self.state = self.a * self.state + (1.0 - self.a) * x
         return self.gain * self.state
 
-    def run(self, x: np.ndarray) -> np.ndarray:
-        """Filter ``x`` of shape (steps, n)."""
+    def run(self, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Filter ``x`` of shape (steps, n), into ``out`` if given."""
         if x.shape[1] >= ROW_RECURSION_MIN_CHANNELS:
-            return self._run_rows(x)
+            return self._run_rows(x, out)
         unit = np.empty_like(x, dtype=float)
         for a in np.unique(self.a):
             cols = np.flatnonzero(self.a == a)
@@ -53,16 +53,18 @@ class FirstOrderLag:
             unit[:, cols], _ = lfilter([1.0 - a], [1.0, -a], x[:, cols], axis=0, zi=zi)
         if len(x):
             self.state = unit[-1].copy()
-        return unit * self.gain
+        if out is None:
+            return unit * self.gain
+        return np.multiply(unit, self.gain, out=out)
 
 
-    def _run_rows(self, x: np.ndarray) -> np.ndarray:
+    def _run_rows(self, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """``run`` as the recursion of ``step``, one whole row (all channels) per sample.
 
         For many channels this beats lfilter, which walks each column of a (steps, n)
         array with a stride of n; it also rounds exactly as ``step`` does.
         """
-        unit = np.empty_like(x, dtype=float)
+        unit = np.empty_like(x, dtype=float) if out is None else out
         drive = (1.0 - self.a) * x
         state = self.state
         for k in range(len(x)):

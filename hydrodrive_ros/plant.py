@@ -123,13 +123,15 @@ class Plant:
         return out
 
     def _run_block(self, u: np.ndarray, omega: np.ndarray, w: np.ndarray, out: PlantTrace, rows: slice) -> None:
-        speed = out.speed[rows]
-        speed[:] = self.lag.run(self.dead_time.run(self.pump.run(u) * omega))
+        speed = self.lag.run(self.dead_time.run(self.pump.run(u) * omega), out=out.speed[rows])
         # position[k] = position[k-1] + speed[k] dt, added in the order ``step`` adds
         position = out.position[rows]
         accumulate(self.position, np.multiply(speed, self.dt, out=position), out=position)
         sensor = play(position, self.backlash, self.sensor, out=out.sensor[rows])
-        travel = np.abs(np.diff(sensor, axis=0, prepend=self.sensor[np.newaxis, :]))
+        travel = np.empty_like(sensor)  # |sensor[k] - sensor[k-1]|, unsigned: one encoder channel
+        np.subtract(sensor[0], self.sensor, out=travel[0])
+        np.subtract(sensor[1:], sensor[:-1], out=travel[1:])
+        np.abs(travel, out=travel)
         self.rng.standard_normal(out=w)
         out.pulses[rows] = self.encoder.run(travel, self.k_noise, w)
         self.position, self.sensor = position[-1].copy(), sensor[-1].copy()
