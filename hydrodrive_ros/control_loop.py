@@ -260,9 +260,7 @@ class ControlLoop:
         old = self.config.settings
         new = config.settings
         self.config = config
-        # WheelSpeedController reads its gains each step; omega_ref is fixed at construction.
-        self.controller.control = config.system.control
-        self.controller.law.omega_ref = config.system.control.schedule_rpm / 60.0
+        self.controller.set_control(config.system.control)
         self.guard.params = new.guard
         self.health.params = new.health
         playback = (new.mode, new.open_loop_file, new.open_loop_wheels)

@@ -55,6 +55,11 @@ class WheelSpeedController:
         self.u = np.zeros(self.n)
         self.omega = np.zeros(self.n)
 
+    def set_control(self, control: ControlParams) -> None:
+        """New gains, epsilon and schedule; they apply from the next step, state is kept."""
+        self.control = control
+        self.law.omega_ref = control.schedule_rpm / 60.0
+
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Start over (all wheels, or where ``mask`` is true): soft mode, gap uncertain, u = 0."""
         index = slice(None) if mask is None else mask

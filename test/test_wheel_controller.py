@@ -71,3 +71,14 @@ def test_reset_mask_restarts_in_soft():
 def test_unknown_variant():
     with pytest.raises(ValueError, match="variant"):
         WheelSpeedController([WHEEL], ControlParams(), 0.1, "fuzzy")
+
+
+def test_set_control_applies_next_step_and_keeps_state():
+    ctrl = WheelSpeedController([WHEEL], ControlParams(), 0.1, "soft")
+    ctrl.step(1.0, 0.0, OMEGA)
+    held = ctrl.law.integral.copy()
+    ctrl.set_control(ControlParams(k_i_soft=0.2, schedule_rpm=2 * 745))
+    assert ctrl.law.integral[0] == held[0]
+    a = ctrl.step(1.0, 0.0, OMEGA).u[0]
+    b = ctrl.step(1.0, 0.0, OMEGA).u[0]
+    assert b - a == pytest.approx(2 * 0.2)  # new gain, feedback scaled by the new schedule_rpm / rpm
