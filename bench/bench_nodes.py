@@ -1,6 +1,7 @@
 """Node timing on the in-process bus: plant_sim + can_bridge + controller on python-can's
-``virtual`` bus in one process and one SingleThreadedExecutor (exactly as ``./run demo`` runs
-them), wall-clock time (no sim time), the paper's ramp-and-step setpoints through the
+``virtual`` bus in one process, as ``./run demo`` runs them, for both ways of spinning them
+(``hydrodrive_ros.demo.session.NodeSpinner``: one SingleThreadedExecutor for all nodes, or one
+per node in its own thread); wall-clock time (no sim time), the paper's ramp-and-step setpoints through the
 setpoint topic.
 
 Measured, per 10 Hz controller tick:
@@ -29,6 +30,7 @@ import can
 import numpy as np
 import yaml
 
+from hydrodrive_ros.demo.session import EXECUTOR_MODES
 from hydrodrive_ros.demo.setpoint_player import SetpointSchedule
 from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_system
 
@@ -83,12 +85,10 @@ def _percentiles(x, unit_scale=1e3) -> dict[str, float]:
             "max": round(float(x.max()), 3)}
 
 
-def measure(duration_s: float) -> dict:
+def measure(duration_s: float, mode: str = "single") -> dict:
     """Run the three nodes for duration_s (wall) and return the raw measurements."""
-    from rclpy.executors import SingleThreadedExecutor
-
     from hydrodrive_ros.can.can_map import KIND_COMMAND, CanMap
-    from hydrodrive_ros.demo.session import create_system_nodes, init_context, stop_system_nodes
+    from hydrodrive_ros.demo.session import NodeSpinner, create_system_nodes, init_context, stop_system_nodes
     from hydrodrive_ros.nodes import topics
     from hydrodrive_ros.nodes.setpoint_player import SetpointPlayerNode
 
@@ -105,7 +105,7 @@ def measure(duration_s: float) -> dict:
     log_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
     notifier = can.Notifier(log_bus, [frames], timeout=0.01)
     context = init_context(["--ros-args", "--params-file", str(DEFAULT_CONFIG), "--params-file", fh.name])
-    executor = SingleThreadedExecutor(context=context)
+    spinner = NodeSpinner(context, mode)
     nodes: dict = {}
     ticks: list[float] = []
     ages: list[float] = []
@@ -136,21 +136,23 @@ def measure(duration_s: float) -> dict:
             durations.append(time.time() - start)
         controller.timer.callback = on_tick
         for node in [*nodes.values(), player]:
-            executor.add_node(node)
+            spinner.add(node)
         threads = {"can_bridge reader thread": nodes["can_bridge"]._reader,
                    "plant_sim simulation thread": nodes["plant_sim"]._thread}
+        if mode == "threads":  # the executor threads: CPU of each node's callbacks plus its executor overhead
+            threads.update({f"{name} executor thread": spinner.thread_of(node) for name, node in nodes.items()})
         threads_cpu0 = {name: _thread_cpu_s(t.native_id) for name, t in threads.items()}
         wall0, cpu0 = time.monotonic(), time.process_time()
         while time.monotonic() - wall0 < duration_s:
-            executor.spin_once(timeout_sec=0.05)
+            spinner.spin_once(0.05)
         wall = time.monotonic() - wall0
         cpu = {name: meter.seconds for name, meter in meters.items()}
         for name, thread in threads.items():
             cpu[name] = _thread_cpu_s(thread.native_id) - threads_cpu0[name]
         process_cpu = time.process_time() - cpu0
     finally:
-        stop_system_nodes(executor, nodes)
-        executor.shutdown()
+        stop_system_nodes(spinner, nodes)
+        spinner.shutdown()
         context.try_shutdown()
         notifier.stop()
         log_bus.shutdown()
@@ -158,7 +160,7 @@ def measure(duration_s: float) -> dict:
     return {"ticks": np.array(ticks), "ages": np.array(ages), "durations": np.array(durations),
             "frames": np.array(sorted(frames.stamps)),
             "period": system.sample_time, "pumps": len(system.wheel_names), "wall": wall, "cpu": cpu,
-            "process_cpu": process_cpu}
+            "process_cpu": process_cpu, "load": os.getloadavg()[0]}
 
 
 def tick_frame_latency(ticks: np.ndarray, frames: np.ndarray, pumps: int) -> tuple[np.ndarray, np.ndarray, int]:
@@ -185,28 +187,35 @@ def timer_jitter(ticks: np.ndarray, period: float) -> np.ndarray:
 
 def run(args) -> list[dict]:
     duration = 8.0 if args.quick else 60.0
-    m = measure(duration)
+    rows = []
+    for mode in EXECUTOR_MODES:
+        rows += _rows(mode, measure(duration, mode))
+    return rows
+
+
+def _rows(mode: str, m: dict) -> list[dict]:
     # Steady state: the first WARMUP_S include DDS discovery and first-call imports.
     ticks = m["ticks"][m["ticks"] >= m["ticks"][0] + WARMUP_S]
     first, last, missed = tick_frame_latency(ticks, m["frames"], m["pumps"])
     jitter = timer_jitter(ticks, m["period"])
     rows = []
 
-    def row(quantity, stats, target=None, n=0):
+    def row(quantity, unit, stats, target=None, n=""):
         met = "" if target is None else ("yes" if stats["p99"] < target else "NO")
-        rows.append({"quantity": quantity, "unit": "ms", **stats, "target p99": target if target else "",
-                     "met": met, "n": n})
+        rows.append({"executor": mode, "quantity": quantity, "unit": unit, **stats,
+                     "target p99": target if target else "", "met": met, "n": n})
 
-    row("tick -> last command frame", _percentiles(last), TARGET_LATENCY_P99_MS, len(last))
-    row("tick -> first command frame", _percentiles(first), None, len(first))
-    row("encoder data age at tick", _percentiles(m["ages"]), None, len(m["ages"]))
-    row("timer jitter", _percentiles(jitter), TARGET_JITTER_P99_MS, len(jitter))
-    row("controller tick callback duration", _percentiles(m["durations"]), None, len(m["durations"]))
+    def value(quantity, unit, v):
+        row(quantity, unit, {"p50": v, "p99": "", "max": ""})
+
+    row("tick -> last command frame", "ms", _percentiles(last), TARGET_LATENCY_P99_MS, len(last))
+    row("tick -> first command frame", "ms", _percentiles(first), None, len(first))
+    row("encoder data age at tick", "ms", _percentiles(m["ages"]), None, len(m["ages"]))
+    row("timer jitter", "ms", _percentiles(jitter), TARGET_JITTER_P99_MS, len(jitter))
+    row("controller tick callback", "ms", _percentiles(m["durations"]), None, len(m["durations"]))
     for name, seconds in m["cpu"].items():
-        rows.append({"quantity": f"CPU {name}", "unit": "% core", "p50": round(100 * seconds / m["wall"], 2),
-                     "p99": "", "max": "", "target p99": "", "met": "", "n": ""})
-    rows.append({"quantity": "CPU whole process", "unit": "% core", "p50": round(100 * m["process_cpu"] / m["wall"], 2),
-                 "p99": "", "max": "", "target p99": "", "met": "", "n": ""})
-    rows.append({"quantity": "ticks without 4 command frames", "unit": "count", "p50": missed, "p99": "", "max": "",
-                 "target p99": "", "met": "", "n": len(ticks)})
+        value(f"CPU {name}", "% core", round(100 * seconds / m["wall"], 2))
+    value("CPU whole process", "% core", round(100 * m["process_cpu"] / m["wall"], 2))
+    value("ticks without 4 command frames", "count", missed)
+    value("machine load average (1 min) after the run", "procs", round(m["load"], 2))
     return rows

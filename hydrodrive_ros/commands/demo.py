@@ -10,7 +10,7 @@ from pathlib import Path
 import yaml
 
 from hydrodrive_ros.cli import UserError
-from hydrodrive_ros.demo.session import DemoError, DemoOptions, run_demo
+from hydrodrive_ros.demo.session import EXECUTOR_MODES, DemoError, DemoOptions, run_demo
 from hydrodrive_ros.parameters import DEFAULT_CONFIG
 
 HELP = "closed-loop demo: plant_sim + can_bridge + controller on a CAN bus, per-wheel table, plot, bus log"
@@ -29,6 +29,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="plant_sim noise seed, -1 for a random one")
     parser.add_argument("--plant-param", action="append", default=[], metavar="NAME=VALUE",
                         help="extra plant_sim parameter, e.g. a hidden effect: deadzone=0.08 (repeatable)")
+    parser.add_argument("--executor", choices=EXECUTOR_MODES, default="single",
+                        help="virtual bus: one executor for all nodes (default) or one per node in threads")
+    parser.add_argument("--startup-timeout", type=float, default=20.0, metavar="S",
+                        help="wall s allowed until the closed loop runs (default: %(default)s)")
     parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="parameter YAML (default: %(default)s)")
 
 
@@ -53,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--engine-rpm {args.engine_rpm}: must be > 0")
     opts = DemoOptions(out=args.out, bus=args.bus, profile=args.profile, duration_s=args.duration,
                        time_scale=args.time_scale, engine_rpm=args.engine_rpm, seed=args.seed,
-                       plant_params=parse_plant_params(args.plant_param), config=args.config)
+                       plant_params=parse_plant_params(args.plant_param), config=args.config,
+                       startup_timeout_s=args.startup_timeout, executor=args.executor)
     try:
         outcome = run_demo(opts)
     except DemoError as exc:

@@ -23,12 +23,14 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import can
+import numpy as np
 import yaml
 
 from hydrodrive_ros.can.candump import CandumpWriter
@@ -36,11 +38,13 @@ from hydrodrive_ros.commands.simulate import summarize
 from hydrodrive_ros.demo.plots import plot_demo
 from hydrodrive_ros.demo.recorder import DemoRecorder, summarize_demo
 from hydrodrive_ros.demo.setpoint_player import SetpointSchedule
-from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_system
+from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_system, read_yaml
+from hydrodrive_ros.setpoint_guard import GuardParams, guard_profile
 from hydrodrive_ros.simulation import simulate_closed_loop
 
 NODE_NAMES = ("plant_sim", "can_bridge", "controller")
 EFFECT_NAMES = ("deadzone", "saturation", "reverse_gain_ratio", "rate_limit", "extra_delay")
+EXECUTOR_MODES = ("single", "threads")
 STOP_ORDER = ("controller", "can_bridge", "plant_sim")  # controller neutral first, the pump side last
 
 
@@ -59,6 +63,7 @@ class DemoOptions:
     seed: int = 0  # plant_sim noise seed (-1: random)
     plant_params: dict[str, object] = field(default_factory=dict)
     config: Path = DEFAULT_CONFIG
+    executor: str = "single"  # see NodeSpinner
     startup_timeout_s: float = 20.0
     progress: Callable[[str], None] = lambda line: print(line, file=sys.stderr, flush=True)
 
@@ -166,7 +171,71 @@ def create_system_nodes(context) -> dict[str, object]:
     return nodes
 
 
-def stop_system_nodes(executor, nodes: dict[str, object]) -> None:
+class NodeSpinner:
+    """Runs the callbacks of in-process nodes.
+
+    ``single``: one SingleThreadedExecutor for every node, spun by the caller's thread.
+    ``threads``: one SingleThreadedExecutor per node, each spun by its own thread (every node keeps
+    single-threaded callbacks, as in its own process).
+    """
+
+    def __init__(self, context, mode: str = "single"):
+        from rclpy.executors import SingleThreadedExecutor
+
+        if mode not in EXECUTOR_MODES:
+            raise ValueError(f"executor mode {mode!r}: expected one of {EXECUTOR_MODES}")
+        self.mode, self._context, self._factory = mode, context, SingleThreadedExecutor
+        self._single = SingleThreadedExecutor(context=context) if mode == "single" else None
+        self._threads: dict[object, tuple[object, threading.Thread, threading.Event]] = {}
+
+    def add(self, node) -> None:
+        if self._single is not None:
+            self._single.add_node(node)
+            return
+        executor, stop = self._factory(context=self._context), threading.Event()
+        executor.add_node(node)
+
+        def spin() -> None:
+            while not stop.is_set():
+                executor.spin_once(timeout_sec=0.05)
+
+        thread = threading.Thread(target=spin, name=f"spin-{node.get_name()}", daemon=True)
+        self._threads[node] = (executor, thread, stop)
+        thread.start()
+
+    def spin_once(self, timeout_sec: float) -> None:
+        if self._single is not None:
+            self._single.spin_once(timeout_sec=timeout_sec)
+        else:
+            time.sleep(timeout_sec)
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.spin_once(0.02)
+
+    def remove(self, node) -> None:
+        if self._single is not None:
+            self._single.remove_node(node)
+            return
+        executor, thread, stop = self._threads.pop(node)
+        stop.set()
+        thread.join(timeout=2.0)
+        executor.remove_node(node)
+        executor.shutdown()
+
+    def thread_of(self, node) -> threading.Thread | None:
+        entry = self._threads.get(node)
+        return entry[1] if entry else None
+
+    def shutdown(self) -> None:
+        for node in list(self._threads):
+            self.remove(node)
+        if self._single is not None:
+            self._single.shutdown()
+
+
+def stop_system_nodes(spinner: NodeSpinner, nodes: dict[str, object]) -> None:
     """Controller neutral first (and forwarded by the bridge), then the bridge's neutral frames, then the plant."""
     for name in STOP_ORDER:
         node = nodes.get(name)
@@ -174,8 +243,8 @@ def stop_system_nodes(executor, nodes: dict[str, object]) -> None:
             continue
         if hasattr(node, "stop"):
             node.stop("demo finished")
-            _spin_for(executor, 0.2)
-        executor.remove_node(node)
+            spinner.spin_for(0.2)
+        spinner.remove(node)
         node.destroy_node()
 
 
@@ -191,25 +260,23 @@ def init_context(args: list[str]):
 
 
 def _run_in_process(opts: DemoOptions, schedule: SetpointSchedule, recorder: DemoRecorder, params_file: Path):
-    from rclpy.executors import SingleThreadedExecutor
-
     context = init_context(ros_arguments(opts, params_file))
-    executor = SingleThreadedExecutor(context=context)
+    spinner = NodeSpinner(context, opts.executor)
     nodes: dict[str, object] = {}
     try:
         nodes = create_system_nodes(context)
         _check_plant_params(nodes["plant_sim"], opts.plant_params)
         player, recorder_node = _ros_nodes_in(context, schedule, recorder)
         for node in [*nodes.values(), player, recorder_node]:
-            executor.add_node(node)
+            spinner.add(node)
         progress = _Progress(opts, schedule, recorder)
         while not progress.done(player):
-            executor.spin_once(timeout_sec=0.05)
+            spinner.spin_once(0.05)
             progress(player)
     finally:
         # The player keeps publishing (zeros after the profile) until the controller has stopped.
-        stop_system_nodes(executor, nodes)
-        executor.shutdown()
+        stop_system_nodes(spinner, nodes)
+        spinner.shutdown()
         context.try_shutdown()
 
 
@@ -221,12 +288,6 @@ def _ros_nodes_in(context, schedule, recorder):
     player = SetpointPlayerNode(schedule, ready=lambda: holder["recorder"].loop_live, context=context)
     holder["recorder"] = RecorderNode(recorder, lambda: player.start_s, context=context)
     return player, holder["recorder"]
-
-
-def _spin_for(executor, seconds: float) -> None:
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.02)
 
 
 def plant_parameter_name(name: str) -> str:
@@ -241,12 +302,10 @@ def _check_plant_params(plant, params: dict[str, object]) -> None:
 
 
 def _run_processes(opts: DemoOptions, schedule: SetpointSchedule, recorder: DemoRecorder, params_file: Path):
-    from rclpy.executors import SingleThreadedExecutor
-
     procs: dict[str, subprocess.Popen] = {}
     logs = {}
     context = init_context([])
-    executor = SingleThreadedExecutor(context=context)
+    executor = NodeSpinner(context, "single")
     try:
         for name in NODE_NAMES:
             logs[name] = (opts.out / f"{name}.log").open("w")
@@ -254,11 +313,11 @@ def _run_processes(opts: DemoOptions, schedule: SetpointSchedule, recorder: Demo
             procs[name] = subprocess.Popen([sys.executable, "-c", code, *ros_arguments(opts, params_file)],
                                            stdout=logs[name], stderr=subprocess.STDOUT)
         player, recorder_node = _ros_nodes_in(context, schedule, recorder)
-        executor.add_node(player)
-        executor.add_node(recorder_node)
+        executor.add(player)
+        executor.add(recorder_node)
         progress = _Progress(opts, schedule, recorder)
         while not progress.done(player):
-            executor.spin_once(timeout_sec=0.05)
+            executor.spin_once(0.05)
             progress(player)
             for name, proc in procs.items():
                 if proc.poll() is not None:
@@ -282,14 +341,42 @@ def _run_processes(opts: DemoOptions, schedule: SetpointSchedule, recorder: Demo
         raise DemoError(f"node(s) did not exit cleanly: {bad} (logs in {opts.out}/)")
 
 
+def _node_section(config: Path, node: str) -> dict:
+    section = read_yaml(config).get(node, {}) or {}
+    return section.get("ros__parameters", {}) or {}
+
+
+def reference_simulation(opts: DemoOptions, system, schedule: SetpointSchedule):
+    """The core closed loop of what the demo runs, for comparison: the setpoint after the controller's
+    guard (clamp, acceleration limit), the plant stepped at plant_sim's internal_step, the nominal
+    plant (no hidden effects from --plant-param)."""
+    controller = _node_section(opts.config, "controller")
+    guard = GuardParams(**{k: float(controller[k]) for k in ("max_speed", "max_accel", "setpoint_timeout",
+                                                            "timeout_decel") if k in controller})
+    plant = {**_node_section(opts.config, "plant_sim"), **opts.plant_params}
+    substeps = max(1, int(round(system.sample_time / float(plant.get("internal_step", 0.01)))))
+    r = guard_profile(schedule.values, system.sample_time, guard)
+    return simulate_closed_loop(r, opts.engine_rpm / 60.0, system.wheel_list, system.control,
+                                dt=system.sample_time, encoder=system.encoder, seed=0, substeps=substeps)
+
+
+SERIES_KEYS = ("r", "u", "y", "v", "speed", "mode", "beta")
+
+
+def write_series(result, names: list[str], path: Path) -> None:
+    """Per-tick CSV: t (s) and, per wheel, setpoint r, command u, measured y, true v, estimate (m/s), mode, beta."""
+    columns = [result.t] + [getattr(result, key)[:, j] for j in range(len(names)) for key in SERIES_KEYS]
+    header = ",".join(["t"] + [f"{name}.{key}" for name in names for key in SERIES_KEYS])
+    np.savetxt(path, np.column_stack(columns), delimiter=",", header=header, comments="", fmt="%.6g")
+
+
 def _write_outputs(opts: DemoOptions, system, schedule: SetpointSchedule, recorder: DemoRecorder,
                    wall_s: float, frames: int) -> DemoOutcome:
     result = recorder.result()
     if len(result.t) < 2:
         raise DemoError(f"the controller published {recorder.tick_count} wheel states: no closed loop to report")
     demo = summarize_demo(result, schedule)
-    core = simulate_closed_loop(schedule.values, opts.engine_rpm / 60.0, system.wheel_list, system.control,
-                                dt=system.sample_time, encoder=system.encoder, seed=0)
+    core = reference_simulation(opts, system, schedule)
     summary = {
         "wheels": demo.rows,
         "core_simulation": summarize(core, list(schedule.names)),
@@ -300,8 +387,10 @@ def _write_outputs(opts: DemoOptions, system, schedule: SetpointSchedule, record
         "bus_frames": frames, "wall_s": round(wall_s, 2),
         "max_abs_u": [round(float(x), 4) for x in abs(result.u).max(axis=0)],
     }
-    paths = {"summary": opts.out / "summary.json", "plot": opts.out / "demo.png", "bus_log": opts.out / "bus.log"}
+    paths = {"summary": opts.out / "summary.json", "plot": opts.out / "demo.png", "bus_log": opts.out / "bus.log",
+             "series": opts.out / "series.csv"}
     paths["summary"].write_text(json.dumps(summary, indent=2))
+    write_series(result, list(schedule.names), paths["series"])
     plot_demo(result, list(schedule.names), paths["plot"],
               title=f"hydrodrive demo: {opts.profile}, {opts.bus} bus, engine {opts.engine_rpm:.0f} rpm")
     return DemoOutcome(summary=summary, table=demo.table(), wall_s=wall_s, paths=paths)

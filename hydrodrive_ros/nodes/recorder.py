@@ -1,9 +1,11 @@
 """Demo node: records wheel state, true and measured speeds into a ``DemoRecorder``.
 
-Times are the recorder's ROS clock (sim time in the demo) relative to the setpoint player's
-start, so ticks, true speeds and the schedule share one time base.  Wheel-state and true-speed
-messages carry the sim-time stamp of their publisher; measured speeds are stamped with bus
-(wall) time by the bridge, so those are timed at arrival instead.
+Times are the messages' header stamps (ROS sim time in the demo: the controller stamps wheel
+states with its tick time, plant_sim stamps true speeds with sim time, and can_bridge under
+use_sim_time stamps measured speeds with its clock at reception) relative to the setpoint
+player's start, so ticks, true speeds and the schedule share one time base.  The node itself
+needs no clock: one /clock subscription less in the demo's executor.  Messages without a stamp
+are dropped.
 """
 
 from __future__ import annotations
@@ -13,7 +15,6 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
@@ -55,9 +56,8 @@ def wheel_state_tick(msg: DiagnosticArray, names: Sequence[str], t: float) -> Ti
 
 class RecorderNode(Node):
     def __init__(self, recorder: DemoRecorder, start_s: Callable[[], float | None], *,
-                 use_sim_time: bool = True, name: str = "demo_recorder", **kwargs):
-        super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=use_sim_time)],
-                         automatically_declare_parameters_from_overrides=True, use_global_arguments=False, **kwargs)
+                 name: str = "demo_recorder", **kwargs):
+        super().__init__(name, use_global_arguments=False, **kwargs)
         self.recorder = recorder
         self._start_s = start_s
         self.loop_live = False  # a wheel state with no wheel in neutral has arrived
@@ -65,13 +65,11 @@ class RecorderNode(Node):
         self.create_subscription(JointState, TRUE_SPEED_TOPIC, self._on_true_speed, OBSERVE_QOS)
         self.create_subscription(JointState, topics.MEASURED_SPEED, self._on_measured, OBSERVE_QOS)
 
-    def _relative(self, stamp=None) -> float | None:
+    def _relative(self, stamp) -> float | None:
         start = self._start_s()
-        if start is None:
+        t = stamp.sec + stamp.nanosec * 1e-9
+        if start is None or t <= 0.0:
             return None
-        t = stamp.sec + stamp.nanosec * 1e-9 if stamp is not None else 0.0
-        if t <= 0.0:
-            t = self.get_clock().now().nanoseconds * 1e-9
         return t - start
 
     def _ordered(self, msg: JointState) -> np.ndarray | None:
@@ -95,6 +93,6 @@ class RecorderNode(Node):
             self.recorder.add_true_speed(t, v)
 
     def _on_measured(self, msg: JointState) -> None:
-        t, y = self._relative(), self._ordered(msg)
+        t, y = self._relative(msg.header.stamp), self._ordered(msg)
         if t is not None and y is not None:
             self.recorder.add_measured_speed(t, y)
