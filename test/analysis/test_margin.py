@@ -25,12 +25,16 @@ def test_backlash_oscillates_below_the_linear_limit(margin):
     assert not margin.oscillating[0, 0] and margin.oscillating[-1, 0]
 
 
-def test_no_backlash_no_oscillation_at_the_margin(system):
+def test_without_backlash_the_margin_is_the_linear_limit(system):
     import dataclasses
 
+    # char. polynomial (z-1)(z-a) + g(1-a): |z| = 1 at loop gain g = K omega k_i = 1, i.e. G = 3.11,
+    # at cos(theta) = (1+a)/2: theta = 0.532 rad per 0.1 s sample = 5.3 rad/s
     wheel = dataclasses.replace(system.wheels["wheel_1"], backlash=0.0)
-    result = margin_search(wheel, system.control, factors=[2.0, 2.5], levels=(0.1,), realisations=1)
-    assert result.margin_gain is None and not result.oscillating.any()
+    result = margin_search(wheel, system.control, factors=[2.0, 2.5, 2.8, 3.2, 3.4], levels=(0.1,),
+                           realisations=1)
+    assert result.margin_gain == 3.2
+    assert result.limit_cycle_rad_s == pytest.approx(5.3, abs=0.2)
 
 
 def test_margin_from_grid_rule():
