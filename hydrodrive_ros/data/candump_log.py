@@ -3,11 +3,13 @@
 Decoding uses the CAN map (config/hydrodrive.dbc through hydrodrive_ros.can.can_map): pump
 command frames -> u (duties_to_command), EEC1 -> engine_rpm, encoder frames -> y.
 
-The sample grid is the pump command frames of the chosen wheel: the controller sends one per
-0.1 s cycle, so row k is the command u[k] sent at t[k]. y[k] is the speed from the latest
-encoder frame at or before t[k] and the one latched 0.1 s of ECU time before it (pulse counts
-and the ECU's own sample-time field, so bus jitter does not enter): the pulses counted over
-the sample ending at t[k]. Rows without a fresh encoder frame or a valid engine speed become
+Times are on the pump ECU's clock (the encoder frames' sample-time field), to which bus
+timestamps are mapped through the encoder frames: bus times jitter, and a simulation faster
+than real time (the demo) compresses them. The 0.1 s grid sits on encoder-frame instants just
+before the commands' phase in the controller cycle; u[k] is the command in effect in the middle
+of (t[k], t[k+1]] (the pump holds the last command), y[k] the pulses counted over
+(t[k] - 0.1 s, t[k]] (cumulative count between frames interpolated) per 0.1 s.
+Rows without a fresh encoder frame or a valid engine speed become
 gaps, reported with their reason.
 """
 
@@ -24,9 +26,9 @@ from hydrodrive_ros.data.log_table import LogError, LogTable, build_table
 from hydrodrive_ros.parameters import EncoderParams, ParameterError
 from hydrodrive_ros.pwm import duties_to_command
 
-STALE_ENCODER_S = 0.25  # an encoder frame older than this at a command is no measurement
+STALE_ENCODER_S = 0.05  # no encoder frame this close to a grid instant: no measurement
+STALE_COMMAND_S = 0.3  # the pump ECU's command timeout: an older command no longer acts
 STALE_ENGINE_S = 0.5  # EEC1 older than this: no valid engine speed
-WINDOW_MS = 100.0  # the measurement window (one controller sample)
 
 
 @dataclass
@@ -97,6 +99,20 @@ def _unwrap(values: np.ndarray, span: int) -> np.ndarray:
     return np.concatenate([[0], np.cumsum(steps)]).astype(float) + float(values[0]) if len(values) else values
 
 
+def _clock(bus_t: np.ndarray, ecu_s: np.ndarray):
+    """Bus time -> ECU time (s), piecewise linear through the encoder frames, extrapolated at unit rate."""
+    order = np.argsort(bus_t, kind="stable")
+    bus_t, ecu_s = bus_t[order], np.maximum.accumulate(ecu_s[order])
+
+    def convert(t: np.ndarray) -> np.ndarray:
+        inside = np.interp(t, bus_t, ecu_s)
+        before = ecu_s[0] + (t - bus_t[0])
+        after = ecu_s[-1] + (t - bus_t[-1])
+        return np.where(t < bus_t[0], before, np.where(t > bus_t[-1], after, inside))
+
+    return convert
+
+
 def read_log(path: str | Path, *, wheel: int = 0, encoder: EncoderParams | None = None,
              can_map: CanMap | None = None, min_duration: float = 60.0, sample_time: float = 0.1) -> LogTable:
     """Decode a candump log into the log table of wheel index ``wheel`` (0-based)."""
@@ -114,38 +130,62 @@ def read_log(path: str | Path, *, wheel: int = 0, encoder: EncoderParams | None 
         raise LogError(f"{path}: no EEC1 engine speed frames: column 'engine_rpm' missing")
     count_span = can_map.counter_span("encoder", can_map.config.pulse_count_signal)
     time_span = can_map.counter_span("encoder", can_map.config.sample_time_signal)
-    t_cmd = np.asarray(f.cmd_t)
-    enc_t = np.asarray(f.enc_t)
     counts = _unwrap(np.asarray(f.enc_count), count_span)
     ecu_ms = _unwrap(np.asarray(f.enc_ms), time_span)
-    eng_t, eng_rpm = np.asarray(f.eng_t), np.asarray(f.eng_rpm)
+    # Everything on the pump ECU's clock: the bus timestamps are wall time, which a simulation
+    # running faster than real time (the demo) compresses; the encoder frames tie the two.
+    to_ecu = _clock(np.asarray(f.enc_t), ecu_ms / 1000.0)
+    t_cmd = to_ecu(np.asarray(f.cmd_t))
+    enc_t, keep = np.unique(ecu_ms / 1000.0, return_index=True)  # frames of one ECU instant once
+    counts = counts[keep]
+    eng_t, eng_rpm = to_ecu(np.asarray(f.eng_t)), np.asarray(f.eng_rpm)
 
-    latest = np.searchsorted(enc_t, t_cmd + 1e-6, side="right") - 1  # encoder frame at or before t[k]
-    y = np.full(len(t_cmd), np.nan)
-    invalid_reason = np.array([""] * len(t_cmd), dtype=object)
-    for k, j in enumerate(latest):
-        if j < 0 or t_cmd[k] - enc_t[j] > STALE_ENCODER_S:
-            invalid_reason[k] = "no fresh encoder frame"
+    # the 0.1 s grid on encoder frame instants just before the commands' phase in the cycle
+    period_ms = sample_time * 1000.0
+    cmd_phase = float(np.median(np.mod(t_cmd * 1000.0, period_ms)))
+    phases = np.unique(np.mod(np.round(ecu_ms), period_ms))
+    phase = float(phases[np.argmin(np.mod(cmd_phase - phases, period_ms))])
+    first = np.ceil((max(t_cmd[0], enc_t[0] + sample_time) * 1000.0 - phase) / period_ms)
+    last = np.floor((min(t_cmd[-1], enc_t[-1]) * 1000.0 - phase) / period_ms)
+    if last <= first:
+        raise LogError(f"{path}: too short to fit: no full sample between the first and last frames")
+    grid = (phase + np.arange(first, last + 1) * period_ms) / 1000.0
+    # the command acting over (t[k], t[k+1]]: the one in effect at the middle of the interval
+    c = np.searchsorted(t_cmd, grid + 0.5 * sample_time, side="right") - 1
+    u = np.where((c >= 0) & (grid - t_cmd[np.maximum(c, 0)] <= STALE_COMMAND_S),
+                 np.asarray(f.cmd_u)[np.maximum(c, 0)], np.nan)
+    lines = [f.cmd_line[max(j, 0)] for j in c]
+    invalid_reason = np.array([""] * len(grid), dtype=object)
+    invalid_reason[~np.isfinite(u)] = "no pump command"
+    # pulses over (t[k] - 0.1 s, t[k]]: cumulative count interpolated between encoder frames
+    y = np.full(len(grid), np.nan)
+    near = np.searchsorted(enc_t, grid, side="left")
+    for k, tk in enumerate(grid):
+        j = min(near[k], len(enc_t) - 1)
+        close = min(abs(enc_t[j] - tk), abs(enc_t[max(j - 1, 0)] - tk))
+        i = np.searchsorted(enc_t, tk - sample_time, side="left")
+        close_prev = min(abs(enc_t[min(i, len(enc_t) - 1)] - (tk - sample_time)),
+                         abs(enc_t[max(i - 1, 0)] - (tk - sample_time)))
+        if max(close, close_prev) > STALE_ENCODER_S:
+            invalid_reason[k] = invalid_reason[k] or "no fresh encoder frame"
             continue
-        i = int(np.searchsorted(ecu_ms, ecu_ms[j] - WINDOW_MS + 0.5, side="right")) - 1  # latched a window earlier
-        if i < 0 or ecu_ms[j] - ecu_ms[i] <= 0 or ecu_ms[j] - ecu_ms[i] > 2.5 * WINDOW_MS:
-            invalid_reason[k] = "no encoder frame one sample earlier"
-            continue
-        y[k] = (counts[j] - counts[i]) * encoder.pulse_length / ((ecu_ms[j] - ecu_ms[i]) / 1000.0)
+    counts_at = np.interp(grid, enc_t, counts)
+    counts_before = np.interp(grid - sample_time, enc_t, counts)
+    y = np.where(invalid_reason == "", (counts_at - counts_before) * encoder.pulse_length / sample_time, np.nan)
+    t_cmd = grid
     e = np.searchsorted(eng_t, t_cmd + 1e-6, side="right") - 1
     rpm = np.where(e >= 0, eng_rpm[np.maximum(e, 0)], np.nan)
     stale = (e < 0) | (t_cmd - eng_t[np.maximum(e, 0)] > STALE_ENGINE_S)
     rpm = np.where(stale, np.nan, rpm)
     for k in np.flatnonzero(~np.isfinite(rpm)):
         invalid_reason[k] = invalid_reason[k] or "no valid engine speed (EEC1)"
-    u = np.asarray(f.cmd_u)
     for k in np.flatnonzero(~np.isfinite(u)):
-        invalid_reason[k] = invalid_reason[k] or "both solenoids energised"
+        invalid_reason[k] = invalid_reason[k] or "no valid pump command"
     invalid = invalid_reason != ""
     notes = [f"{n} frame(s) dropped: {key}" for key, n in sorted(f.dropped.items())]
     reasons = sorted(set(invalid_reason[invalid]))
-    t = np.round(t_cmd - t_cmd[0], 4)
+    t = np.round(t_cmd, 4)  # s of pump ECU time
     columns = {"t": t, "u": np.nan_to_num(u), "engine_rpm": np.nan_to_num(rpm), "y": np.nan_to_num(y)}
-    return build_table(str(path), columns, f.cmd_line, sample_time=sample_time, invalid=invalid,
+    return build_table(str(path), columns, lines, sample_time=sample_time, invalid=invalid,
                        invalid_reason=f"sample(s) without a valid measurement ({', '.join(reasons)})",
                        min_duration=min_duration, notes=notes)

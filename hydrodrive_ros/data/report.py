@@ -130,7 +130,8 @@ def _regime_table(rows: list[dict], after: list[dict] | None = None) -> list[str
     by_name = {r["regime"]: r for r in after or []}
     lines = [head, sep]
     for r in rows:
-        line = (f"| {r['regime']} | {r['samples']} | {r['rms_residual']:.3f} | {r['mean_residual']:+.3f} | "
+        name = r["regime"].replace("|", "\\|")  # a literal | would end the Markdown cell
+        line = (f"| {name} | {r['samples']} | {r['rms_residual']:.3f} | {r['mean_residual']:+.3f} | "
                 f"{r['noise_rms']:.3f} | {r['ratio']:.2f} |")
         if after is not None:
             a = by_name.get(r["regime"])

@@ -29,12 +29,22 @@ def test_decoded_table_follows_the_sample_convention(deadzone_bus_log):
     path, u, rpm = deadzone_bus_log
     assert kind_of(path) == "candump"
     table = read_log(path)
-    assert len(table) == len(u)
-    np.testing.assert_allclose(table.u, np.rint(u * 255) / 255, atol=1e-9)  # 8-bit duties on the bus
-    np.testing.assert_allclose(table.engine_rpm[5:], rpm[5:], atol=0.125)  # EEC1: 0.125 rpm/bit
+    # rows on the pump ECU clock; the first needs an encoder frame 0.1 s before it
+    assert len(u) - 3 <= len(table) <= len(u) and table.parts == [(0, len(table))]
+    k = np.rint(table.t / 0.1).astype(int)  # command k is sent at ECU time 0.1 k
+    np.testing.assert_allclose(table.u, np.rint(u[k] * 255) / 255, atol=1e-9)  # 8-bit duties on the bus
+    np.testing.assert_allclose(table.engine_rpm, rpm[k], atol=0.125)  # EEC1: 0.125 rpm/bit
     assert np.all(table.y >= 0) and table.y.max() > 1.0
-    # the first samples have no encoder frame one sample earlier: reported as a gap, not dropped silently
-    assert table.gaps and any("valid measurement" in n for n in table.notes)
+
+
+def test_gap_in_the_bus_log_is_reported(deadzone_bus_log, tmp_path):
+    path, _, _ = deadzone_bus_log
+    lines = path.read_text().splitlines()
+    cut = tmp_path / "cut.log"
+    cut.write_text("\n".join(lines[:8000] + lines[8400:]) + "\n")  # 400 frames (5 s) lost
+    table = read_log(cut)
+    assert len(table.parts) == 2 and table.gaps
+    assert any("gap of" in n for n in table.notes)
 
 
 def test_bad_line_names_file_and_line(tmp_path):
