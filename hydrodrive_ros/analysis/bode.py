@@ -100,7 +100,7 @@ def bode(
         out["rr"][j] = true.residual_rms / max(abs(true.phasor) / np.sqrt(2.0), 1e-12)
         basis = res.v[window, j] - true.offset - np.real(true.phasor * np.exp(1j * omega * t[window]))
         out["rf"][j] = dominant_frequency(basis[:, np.newaxis], dt)[0]
-    pick = [int(np.argmin(np.abs(omegas - w))) for w in (0.5, 2.0, 5.0)]
+    pick = [int(np.argmin(np.abs(omegas - w))) for w in (1.0, 2.6, 5.0)]
     example = {"t": t, "omega_rad_s": omegas[pick], "r": r[:, pick], "v": res.v[:, pick]}
     return BodeResult(omegas, out["g"], _unwrap_deg(out["p"]), out["mg"], _unwrap_deg(out["mp"]),
                       out["rr"], out["rf"], amplitude, example)

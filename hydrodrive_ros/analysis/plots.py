@@ -67,7 +67,20 @@ def margin_png(m: MarginResult, path: Path) -> Path:
 
 
 def bode_png(b: BodeResult, path: Path) -> Path:
-    fig, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
+    fig = plt.figure(figsize=(13, 9))
+    grid = fig.add_gridspec(3, 2, width_ratios=[1.3, 1])
+    axes = [fig.add_subplot(grid[0, 0])]
+    axes += [fig.add_subplot(grid[i, 0], sharex=axes[0]) for i in (1, 2)]
+    ex = b.example
+    for i, omega in enumerate(ex["omega_rad_s"]):
+        ax = fig.add_subplot(grid[i, 1])
+        last = ex["t"] > ex["t"][-1] - 20.0
+        ax.plot(ex["t"][last], ex["r"][last, i], color="k", lw=1, label="r")
+        ax.plot(ex["t"][last], ex["v"][last, i], label="true speed v")
+        ax.set(title=f"ω = {omega:.2f} rad/s (last 20 s)", ylabel="m/s")
+        if i == 0:
+            ax.legend(fontsize=8)
+    ax.set_xlabel("t (s)")
     axes[0].semilogx(b.omega_rad_s, b.gain_db, marker=".", label="y = true speed v")
     axes[0].semilogx(b.omega_rad_s, b.measured_gain_db, marker=".", alpha=0.6, label="y = signed measurement")
     axes[0].set(ylabel="gain (dB)", title=f"closed loop r -> y, three-mode, sinusoids of {b.amplitude_m_s:g} m/s")
