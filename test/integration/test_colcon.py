@@ -23,7 +23,8 @@ PACKAGE = "hydrodrive_ros"
 EXECUTABLES = ("can_bridge", "controller", "plant_sim")
 PACKAGE_FILES = ("setup.py", "setup.cfg", "package.xml", "resource", "hydrodrive_ros", "config", "launch")
 DOMAIN_ID = "80"
-RUN_S = 4.0  # how long each executable runs before SIGINT (it must still be alive then)
+RUN_S = 2.0  # how long each executable runs once it is in the ROS graph (it must still be alive then)
+STARTUP_TIMEOUT_S = 60.0
 
 
 def _colcon() -> str:
@@ -89,6 +90,26 @@ def _ros2_run_path(env: dict[str, str], exe: str) -> Path:
     return Path(prefix) / "lib" / PACKAGE / exe
 
 
+def _wait_until_running(names: set[str], procs: dict, timeout_s: float = STARTUP_TIMEOUT_S) -> None:
+    """Until every node is in the ROS graph (imports done, node constructed), or a process has exited."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(DOMAIN_ID), signal_handler_options=SignalHandlerOptions.NO)
+    probe = rclpy.create_node("colcon_probe", context=context)
+    try:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            up = {name for name, _ in probe.get_node_names_and_namespaces()}
+            if names <= up or any(proc.poll() is not None for proc, _ in procs.values()):
+                return
+            time.sleep(0.2)
+    finally:
+        probe.destroy_node()
+        context.try_shutdown()
+
+
 def test_executables_start_and_exit_cleanly_on_sigint(workspace, sourced_env, tmp_path):
     procs = {}
     for i, exe in enumerate(EXECUTABLES):
@@ -99,6 +120,7 @@ def test_executables_start_and_exit_cleanly_on_sigint(workspace, sourced_env, tm
         log = (tmp_path / f"{exe}.log").open("w+")
         procs[exe] = (subprocess.Popen(args, env=sourced_env, cwd=tmp_path, stdout=log, stderr=subprocess.STDOUT),
                       log)
+    _wait_until_running(set(EXECUTABLES), procs)
     time.sleep(RUN_S)
     failures = []
     for exe, (proc, _) in procs.items():
