@@ -53,7 +53,7 @@ def regimes(u: np.ndarray, rpm: np.ndarray, dt: float) -> dict[str, np.ndarray]:
         "reverse": u < 0,
     }
     levels = np.unique(np.round(rpm, -1))
-    if 1 < len(levels) <= 6:
+    if 1 <= len(levels) <= 6:
         for level in levels:
             exact = np.unique(rpm[np.round(rpm, -1) == level])
             label = f"{exact[0]:.0f}" if len(exact) == 1 else f"{level:.0f}"
