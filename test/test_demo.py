@@ -5,8 +5,10 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -111,3 +113,31 @@ def test_plant_param_values():
                                                                                "name": "x"}
     with pytest.raises(UserError, match="NAME=VALUE"):
         parse_plant_params(["deadzone"])
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_interrupted_demo_stops_with_neutral_commands(tmp_path, sig):
+    env = {**os.environ, "ROS_DOMAIN_ID": DOMAIN_ID, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+           "PYTHONPATH": str(REPO)}
+    proc = subprocess.Popen([sys.executable, "-m", "hydrodrive_ros.cli", "demo", "--out", str(tmp_path)],
+                            cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not (tmp_path / "bus.log").exists():
+            time.sleep(0.2)
+        time.sleep(8.0)  # the profile is ramping up: the pumps are driven
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err[-3000:]
+    assert "Traceback" not in err and "interrupted" in err, err[-3000:]
+    can_map = CanMap()
+    last, driven = {}, False
+    for frame in candump.read(tmp_path / "bus.log"):
+        if can_map.kind_of(frame.arbitration_id) == KIND_COMMAND:
+            command = can_map.decode(frame.arbitration_id, frame.data)
+            last[command.index] = (command.duty_a, command.duty_b)
+            driven = driven or command.duty_a > 0
+    assert driven, "the pumps were never driven before the signal"
+    assert sorted(last) == [0, 1, 2, 3] and set(last.values()) == {(0, 0)}, last

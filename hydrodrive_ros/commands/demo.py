@@ -5,6 +5,7 @@ a PNG and the candump log of the bus in --out."""
 from __future__ import annotations
 
 import argparse
+import signal
 from pathlib import Path
 
 import yaml
@@ -50,6 +51,10 @@ def parse_plant_params(items: list[str]) -> dict[str, object]:
     return params
 
 
+def _interrupt(signum, _frame) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def run(args: argparse.Namespace) -> int:
     if not 0.1 <= args.time_scale <= 20.0:
         raise UserError(f"--time-scale {args.time_scale}: must be within [0.1, 20]")
@@ -59,10 +64,14 @@ def run(args: argparse.Namespace) -> int:
                        time_scale=args.time_scale, engine_rpm=args.engine_rpm, seed=args.seed,
                        plant_params=parse_plant_params(args.plant_param), config=args.config,
                        startup_timeout_s=args.startup_timeout, executor=args.executor)
+    # SIGTERM takes the same way out as Ctrl-C: the nodes stop with neutral commands first.
+    previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         outcome = run_demo(opts)
     except DemoError as exc:
         raise UserError(str(exc)) from None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     summary = outcome.summary
     print(f"closed loop on the {summary['bus']} bus: {summary['profile']} ({summary['duration_s']:.0f} s sim, "
           f"{outcome.wall_s:.1f} s wall), engine {summary['engine_rpm']:.0f} rpm, "
