@@ -11,6 +11,7 @@ time, wheels, encoder) and returns the core's SystemConfig.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -88,20 +89,24 @@ def declare(node: Node, specs: Iterable[Spec]) -> dict[str, Any]:
         try:
             value = node.declare_parameter(spec.name, spec.default, spec.descriptor()).value
         except ParameterException as exc:
-            raise ParameterError(f"{node.get_name()}: parameter {spec.name}: {_reason(exc)}; "
-                                 f"allowed: {spec.allowed()}") from None
+            reason = _reason(exc)
+            where = f" {spec.allowed()}" if reason.endswith("range") else f"; allowed: {spec.allowed()}"
+            raise ParameterError(f"parameter {spec.name}: {reason}{where}") from None
         problem = spec.check(value)
         if problem:
-            raise ParameterError(f"{node.get_name()}: parameter {problem}")
+            raise ParameterError(f"parameter {problem}")
         values[spec.name] = value
     return values
 
 
 def _reason(exc: ParameterException) -> str:
+    """rclpy's long exception text, shortened to what was wrong with the value."""
     text = str(exc)
     if "expecting type" in text:
-        return text.split(":")[0].replace("Trying to set", "cannot set")
-    return text.split("Reason: ")[-1].rsplit(":", 1)[0]
+        found = re.search(r"to '(.*)' of type '(\w+)', expecting type '(\w+)'", text)
+        return f"{found[1]} is a {found[2].lower()}, expected a {found[3].lower()}" if found else text
+    found = re.search(r"value: (.*?):", text)
+    return f"{found[1]} is outside the allowed range" if found else text.split("Reason: ")[-1]
 
 
 def check_changes(specs: dict[str, Spec], params: Sequence[Parameter]) -> SetParametersResult:
@@ -146,7 +151,7 @@ def declare_system(node: Node) -> SystemConfig:
     ])
     data["encoder"] = {k.split(".", 1)[1]: v for k, v in encoder.items()}
     try:
-        return system_from_mapping(data, node.get_name())
+        return system_from_mapping(data)
     except ParameterError as exc:
         raise ParameterError(f"parameter {exc}") from None
 
@@ -168,6 +173,6 @@ def declare_can_map(node: Node, n_wheels: int) -> CanMapConfig:
     for key in ("encoder_messages", "command_messages"):
         values[key] = tuple(values[key])
         if len(values[key]) != n_wheels:
-            raise ParameterError(f"{node.get_name()}: parameter can_map.{key}: {len(values[key])} names "
+            raise ParameterError(f"parameter can_map.{key}: {len(values[key])} names "
                                  f"for {n_wheels} wheels")
     return CanMapConfig(**values)

@@ -100,10 +100,10 @@ class PlantSimNode(Node):
         self.specs = {s.name: s for s in SPECS}
         self.p = declare(self, SPECS)
         if not self.p["publish_clock"] and self.p["time_scale"] != 1.0:
-            raise ParameterError(f"{node_name}: parameter time_scale: {self.p['time_scale']} needs "
+            raise ParameterError(f"parameter time_scale: {self.p['time_scale']} needs "
                                  "publish_clock: true (without /clock the simulation runs in real time)")
         if self.p["publish_clock"] and self.get_parameter("use_sim_time").value:
-            raise ParameterError(f"{node_name}: parameter use_sim_time: must be false when publish_clock is true")
+            raise ParameterError("parameter use_sim_time: must be false when publish_clock is true")
         engine = EngineProfile.from_flat(self.p["engine_rpm"], self.p["engine_profile"])
         self.effects = effects_from(self.p)
         extra = self.p["effects.extra_delay"]
