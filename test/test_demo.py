@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 
 from hydrodrive_ros.can import candump
 from hydrodrive_ros.can.can_map import KIND_COMMAND, KIND_ENCODER, KIND_ENGINE, CanMap, CommandFrame
@@ -141,3 +142,27 @@ def test_interrupted_demo_stops_with_neutral_commands(tmp_path, sig):
             driven = driven or command.duty_a > 0
     assert driven, "the pumps were never driven before the signal"
     assert sorted(last) == [0, 1, 2, 3] and set(last.values()) == {(0, 0)}, last
+
+
+def test_plant_params_and_engine_rpm_reach_plant_sim(tmp_path):
+    """The demo's params file (on top of config/hydrodrive.yaml) sets what --plant-param/--engine-rpm say."""
+    import can
+
+    from hydrodrive_ros.demo.session import DemoOptions, init_context, node_parameters, ros_arguments
+    from hydrodrive_ros.nodes.plant_sim import PlantSimNode
+
+    opts = DemoOptions(out=tmp_path, engine_rpm=1200.0, plant_params={"deadzone": 0.08, "extra_delay": 0.1})
+    params = tmp_path / "demo_params.yaml"
+    params.write_text(yaml.safe_dump(node_parameters(opts, "virtual", "pass-through")))
+    context = init_context(ros_arguments(opts, params), domain_id=int(DOMAIN_ID))
+    bus = can.Bus(interface="virtual", channel="pass-through")
+    try:
+        plant = PlantSimNode(context=context, bus=bus, start=False)
+        values = {name: plant.get_parameter(name).value for name in
+                  ("effects.deadzone", "effects.extra_delay", "engine_rpm", "publish_clock", "time_scale", "seed")}
+        plant.destroy_node()
+    finally:
+        bus.shutdown()
+        context.try_shutdown()
+    assert values == {"effects.deadzone": 0.08, "effects.extra_delay": 0.1, "engine_rpm": 1200.0,
+                      "publish_clock": True, "time_scale": 2.0, "seed": 0}

@@ -248,14 +248,14 @@ def stop_system_nodes(spinner: NodeSpinner, nodes: dict[str, object]) -> None:
         node.destroy_node()
 
 
-def init_context(args: list[str]):
+def init_context(args: list[str], domain_id: int | None = None):
     """A fresh rclpy context; no rclpy signal handler, so Ctrl-C becomes KeyboardInterrupt here and the
     nodes are still alive in ``finally`` to send their neutral commands."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
     context = rclpy.Context()
-    rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=args, context=context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
     return context
 
 
