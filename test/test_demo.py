@@ -166,3 +166,9 @@ def test_plant_params_and_engine_rpm_reach_plant_sim(tmp_path):
         context.try_shutdown()
     assert values == {"effects.deadzone": 0.08, "effects.extra_delay": 0.1, "engine_rpm": 1200.0,
                       "publish_clock": True, "time_scale": 2.0, "seed": 0}
+
+
+def test_missing_socketcan_channel_is_a_one_line_error(tmp_path):
+    proc = _demo("--out", str(tmp_path), "--bus", "socketcan:nosuchcan9", timeout=60)
+    assert proc.returncode == 2 and "cannot open socketcan channel nosuchcan9" in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stderr

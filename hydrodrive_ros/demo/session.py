@@ -112,7 +112,10 @@ def run_demo(opts: DemoOptions) -> DemoOutcome:
     params_file = opts.out / "demo_params.yaml"
     params_file.write_text(yaml.safe_dump(node_parameters(opts, interface, channel), sort_keys=False))
     recorder = DemoRecorder(schedule)
-    log_bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
+    try:
+        log_bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
+    except (can.CanError, OSError) as exc:
+        raise DemoError(f"--bus {opts.bus}: cannot open {interface} channel {channel}: {exc}") from None
     bus_log = CandumpWriter(opts.out / "bus.log", channel=channel)
     notifier = can.Notifier(log_bus, [bus_log], timeout=0.05)
     opts.progress(f"demo: {opts.profile} ({schedule.duration_s:.0f} s sim, x{opts.time_scale:g} real time) "
