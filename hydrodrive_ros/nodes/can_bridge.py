@@ -121,6 +121,7 @@ class CanBridgeNode(Node):
         self._reader = threading.Thread(target=self._read_loop, name=f"{node_name}-reader", daemon=True)
         if not self.connection.open():
             self.get_logger().warn(f"CAN {self.hardware_id} not available ({self.connection.last_error}); retrying")
+        self.get_logger().info(f"bridging {self.hardware_id} for {', '.join(self.wheel_names)}")
         if start:
             self._reader.start()
 

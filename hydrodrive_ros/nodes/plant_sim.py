@@ -137,6 +137,9 @@ class PlantSimNode(Node):
         self._thread = threading.Thread(target=self._run, name=f"{node_name}-sim", daemon=True)
         if not self.connection.open():
             self.get_logger().warn(f"CAN {self.hardware_id} not available ({self.connection.last_error}); retrying")
+        self.get_logger().info(
+            f"simulating {', '.join(self.wheel_names)} on {self.hardware_id}, step {self.sim.dt:g} s"
+            + (f", publishing /clock at x{self.p['time_scale']:g}" if self.pub_clock else ""))
         if start:
             self._thread.start()
 

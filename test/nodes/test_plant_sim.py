@@ -205,8 +205,9 @@ def test_main_exits_0_on_sigterm():
     proc = subprocess.Popen([sys.executable, "-m", "hydrodrive_ros.nodes.plant_sim", "--ros-args", "-p",
                              "interface:=virtual", "-p", "channel:=main"], env=env, stderr=subprocess.PIPE, text=True)
     try:
-        time.sleep(2.5)
-        assert proc.poll() is None, proc.stderr.read()
+        line = proc.stderr.readline()  # the start-up log line: signal handlers are installed by then
+        assert "simulating wheel_1" in line and proc.poll() is None, line + proc.stderr.read()
+        time.sleep(0.3)
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=15) == 0
         assert "Traceback" not in proc.stderr.read()
