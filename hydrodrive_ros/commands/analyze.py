@@ -69,14 +69,20 @@ def run(args: argparse.Namespace) -> int:
     }
     print(summary(report))
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(report, indent=1))
+        try:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps(report, indent=1))
+        except OSError as exc:
+            raise UserError(f"--json: cannot write {args.json}: {exc.strerror or exc}") from exc
         print(f"results written to {args.json}")
     if args.plots:
         from hydrodrive_ros.analysis import plots  # matplotlib only when figures are asked for
 
         _progress("plots")
-        args.plots.mkdir(parents=True, exist_ok=True)
+        try:
+            args.plots.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UserError(f"--plots: cannot create {args.plots}: {exc.strerror or exc}") from exc
         written = [
             plots.describing_function_png(df, args.plots / "describing_function.png"),
             plots.margin_png(margin, args.plots / "margin.png"),
