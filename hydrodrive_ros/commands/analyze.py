@@ -39,6 +39,11 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--wheel: {args.wheel} is not a wheel number (1..{len(names)}: {', '.join(names)})")
     if not args.engine_rpm > 0:
         raise UserError(f"--engine-rpm: {args.engine_rpm} must be positive")
+    if args.plots:  # before the long part: a bad directory fails at once
+        try:
+            args.plots.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UserError(f"--plots: cannot create {args.plots}: {exc.strerror or exc}") from exc
     name = names[args.wheel - 1]
     wheel, dt = system.wheels[name], system.sample_time
     common = {"engine_rpm": args.engine_rpm, "dt": dt, "encoder": system.encoder}
@@ -79,10 +84,6 @@ def run(args: argparse.Namespace) -> int:
         from hydrodrive_ros.analysis import plots  # matplotlib only when figures are asked for
 
         _progress("plots")
-        try:
-            args.plots.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise UserError(f"--plots: cannot create {args.plots}: {exc.strerror or exc}") from exc
         written = [
             plots.describing_function_png(df, args.plots / "describing_function.png"),
             plots.margin_png(margin, args.plots / "margin.png"),
