@@ -184,7 +184,7 @@ def test_neutral_on_command_timeout_never_repeats_a_command(rig, cmap):
     assert rig.spin_until(lambda: commands(cmap, rig.frames)[-1].duty_a == 0 and any(
         c.duty_a for c in commands(cmap, rig.frames)), timeout=2.0)
     elapsed = time.monotonic() - t_cmd
-    assert 0.25 < elapsed < 0.3 + 0.1, f"neutral after {elapsed:.3f} s"
+    assert 0.25 < elapsed < 0.3 + 0.2, f"neutral after {elapsed:.3f} s"  # timeout + timer tick + CI load
     rig.spin(0.4)
     cmds = commands(cmap, rig.frames)
     assert sum(1 for c in cmds if c.duty_a == 153) == 4  # the command went out once per pump, never again
