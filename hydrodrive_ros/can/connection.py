@@ -12,6 +12,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import can
 
@@ -20,9 +21,27 @@ from hydrodrive_ros.can.bus_stats import BusStats
 BusFactory = Callable[[], can.BusABC]
 
 
+IFF_UP = 0x1
+
+
+def interface_down(channel: str, sys_net: Path = Path("/sys/class/net")) -> bool:
+    """True when the Linux network interface ``channel`` exists and is administratively down.
+
+    A SocketCAN socket can be bound to a down interface without error, so without this check
+    a reconnect during ``ip link set vcan0 down`` would "succeed" and fail again at once.
+    """
+    try:
+        flags = int((sys_net / channel / "flags").read_text().strip(), 16)
+    except (OSError, ValueError):
+        return False  # unknown: let python-can try and report
+    return not flags & IFF_UP
+
+
 def make_bus_factory(interface: str, channel: str, bitrate: int) -> BusFactory:
     """Factory for a python-can bus that never receives its own transmissions."""
     def make() -> can.BusABC:
+        if interface == "socketcan" and interface_down(channel):
+            raise OSError(f"{channel} is down")
         kwargs: dict = {"interface": interface, "channel": channel, "receive_own_messages": False}
         if interface not in ("socketcan", "virtual"):  # socketcan's bitrate is set with `ip link`
             kwargs["bitrate"] = bitrate

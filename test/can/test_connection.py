@@ -4,7 +4,7 @@ import can
 import pytest
 
 from hydrodrive_ros.can.bus_stats import BusStats
-from hydrodrive_ros.can.connection import BusConnection, make_bus_factory
+from hydrodrive_ros.can.connection import BusConnection, interface_down, make_bus_factory
 
 
 class FlakyBus(can.BusABC):
@@ -91,3 +91,12 @@ def test_missing_interface_is_not_fatal():
     assert conn.last_error
     with pytest.raises(AssertionError):
         assert conn.up
+
+
+def test_interface_down_reads_the_iff_up_flag(tmp_path):
+    (tmp_path / "vcan0").mkdir()
+    (tmp_path / "vcan0" / "flags").write_text("0x1090\n")  # vcan0 after `ip link set vcan0 down`
+    assert interface_down("vcan0", tmp_path)
+    (tmp_path / "vcan0" / "flags").write_text("0x1091\n")  # up
+    assert not interface_down("vcan0", tmp_path)
+    assert not interface_down("nonexistent", tmp_path)
