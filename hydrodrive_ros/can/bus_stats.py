@@ -24,6 +24,7 @@ COUNTERS = (
     "tx_failed",  # frames that could not be sent (bus down or send error)
     "reconnects",  # successful re-opens of the bus after an error
     "rejected_inputs",  # ROS inputs refused (wrong length, unknown names)
+    "stale_commands",  # pump commands older than command_timeout on arrival: never sent
 )
 
 

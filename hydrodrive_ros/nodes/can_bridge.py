@@ -6,7 +6,8 @@ available) on topics.ENGINE_SPEED. Stamps are the frames' bus timestamps (wall t
 node clock at reception when use_sim_time is true.
 
 ROS to bus (executor): each pump command (topics.PUMP_COMMAND, effort[i] = u) is quantised to
-the two 8-bit duties and sent once per pump with the next alive counter. A command is never
+the two 8-bit duties and sent once per pump with the next alive counter; a command whose header
+stamp is older than ``command_timeout`` on arrival is dropped (counted). A command is never
 repeated: when no new command arrived for ``command_timeout`` s the bridge sends neutral
 (duties 0) every ``neutral_period`` s. On shutdown, SIGINT and SIGTERM it sends neutral first.
 
@@ -238,7 +239,16 @@ class CanBridgeNode(Node):
             self.get_logger().warn(f"pump command rejected: names {list(msg.name)}, {len(msg.effort)} efforts "
                                    f"(expected {self.wheel_names})", throttle_duration_sec=5.0)
             return
-        self.last_command_ns = self.get_clock().now().nanoseconds
+        now = self.get_clock().now().nanoseconds
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if stamp and now - stamp > self.p["command_timeout"] * 1e9:
+            # queued while this process was stopped (SIGSTOP) or delayed: sending it now would
+            # repeat an old command with a fresh alive counter
+            self.stats.count("stale_commands")
+            self.get_logger().warn(f"pump command {(now - stamp) / 1e9:.3f} s old on arrival: not sent",
+                                   throttle_duration_sec=5.0)
+            return
+        self.last_command_ns = now
         self._send(self.sender.frames(u, time.time()))
         self.commands_sent += 1
 

@@ -192,6 +192,20 @@ def test_neutral_on_command_timeout_never_repeats_a_command(rig, cmap):
     assert "stale" in {kv.key: kv.value for kv in rig.node.health()[1].values}["command"]
 
 
+def test_old_command_is_never_sent(rig, cmap):
+    """A command queued while the bridge was stopped (SIGSTOP) must not go out with a fresh counter."""
+    now = rig.node.get_clock().now()
+    old = JointState(name=WHEELS, effort=[0.6] * 4)
+    old.header.stamp = (now - rclpy.duration.Duration(seconds=1.0)).to_msg()
+    fresh = JointState(name=WHEELS, effort=[0.2] * 4)
+    fresh.header.stamp = now.to_msg()
+    rig.command.publish(old)
+    rig.command.publish(fresh)
+    assert rig.spin_until(lambda: any(c.duty_a == 51 for c in commands(cmap, rig.frames)))
+    assert not any(c.duty_a == 153 for c in commands(cmap, rig.frames))
+    assert rig.node.stats.snapshot()["stale_commands"] == 1
+
+
 def test_neutral_frames_on_shutdown(ctx, cmap):
     r = Rig(ctx)
     r.command.publish(JointState(name=WHEELS, effort=[-0.9] * 4))
