@@ -1,0 +1,95 @@
+"""The workflow's own 0.1 s model: agrees with the core plant when no effect is on; each effect
+does what its name says; model files are validated."""
+
+import math
+
+import numpy as np
+import pytest
+
+from hydrodrive_ros.data import effects
+from hydrodrive_ros.parameters import ParameterError, PlantEffects, WheelModel
+from hydrodrive_ros.simulation import simulate_open_loop
+
+
+def params(wheel, **over):
+    return {**effects.model_params(WheelModel(wheel)), **over}
+
+
+def test_matches_the_core_plant_without_noise(wheel1):
+    rng = np.random.default_rng(4)
+    u = np.repeat(rng.uniform(-1, 1, 100), 20)
+    omega = np.full(len(u), 25.0)
+    truth = simulate_open_loop(u, omega, [wheel1], noise=False)
+    pred = effects.simulate(u, omega, effects.columns([params(wheel1)]))
+    np.testing.assert_allclose(pred.v[:, 0], truth.v[:, 0], atol=1e-9)
+    # the encoder counts whole pulses (0.0188 m/s per sample); the model is continuous
+    assert np.median(np.abs(pred.y[:, 0] - truth.y[:, 0])) < 0.02
+
+
+def test_columns_are_independent_parameter_sets(wheel1):
+    u = np.concatenate([np.zeros(5), np.full(50, 0.5), np.full(50, -0.5)])
+    omega = np.full(len(u), 20.0)
+    sets = [params(wheel1), params(wheel1, deadzone=0.2), params(wheel1, delay=0.4)]
+    batch = effects.simulate(u, omega, effects.columns(sets))
+    for j, p in enumerate(sets):
+        alone = effects.simulate(u, omega, effects.columns([p]))
+        np.testing.assert_allclose(batch.y[:, j], alone.y[:, 0])
+
+
+def test_command_effects():
+    u = np.array([0.05, 0.09, 0.5, 1.0, -0.5, -1.0])
+    base = {k: np.array([v]) for k, v in effects.NEUTRAL.items()}
+    def eff(**over):
+        p = {**base, **{k: np.array([v]) for k, v in over.items()}}
+        return effects.effective_command(u, p, 0.1)[:, 0]
+    q = np.rint(u * 255) / 255  # the 8-bit bus grid
+    np.testing.assert_allclose(eff(), q)
+    np.testing.assert_allclose(eff(deadzone=0.1)[:2], [0.0, 0.0])
+    assert eff(deadzone=0.1)[2] == pytest.approx(q[2] - 0.1)
+    assert eff(saturation=0.7).max() == pytest.approx(0.7) and eff(saturation=0.7).min() == pytest.approx(-0.7)
+    np.testing.assert_allclose(eff(reverse_gain_ratio=0.8)[4:], 0.8 * q[4:])
+    assert np.all(np.abs(np.diff(eff(rate_limit=1.0), prepend=0.0)) <= 0.1 + 1e-12)
+    assert eff(u_offset=0.05)[0] == pytest.approx(q[0] + 0.05)
+
+
+def test_delay_shifts_the_response(wheel1):
+    u = np.concatenate([np.zeros(5), np.ones(30)])
+    omega = np.full(len(u), 20.0)
+    v1 = effects.wheel_speed(u, omega, effects.columns([params(wheel1)]), 0.1)[:, 0]
+    v4 = effects.wheel_speed(u, omega, effects.columns([params(wheel1, delay=0.4)]), 0.1)[:, 0]
+    np.testing.assert_allclose(v4[3:], v1[:-3])
+    assert v1[5] == 0.0 and v1[6] > 0.0  # eq. 1: the command of sample 5 acts on sample 6
+
+
+def test_backlash_holds_the_sensor_after_a_reversal(wheel1):
+    u = np.concatenate([np.full(60, 0.5), np.full(60, -0.5)])
+    omega = np.full(len(u), 20.0)
+    y = effects.simulate(u, omega, effects.columns([params(wheel1)])).y[:, 0]
+    v = effects.wheel_speed(u, omega, effects.columns([params(wheel1)]), 0.1)[:, 0]
+    after = np.flatnonzero(v < 0)[0]
+    assert y[after] == 0.0  # the gap opens: the encoder stands still
+    assert y[-1] == pytest.approx(abs(v[-1]))
+
+
+def test_no_shared_code_with_the_truth_effects():
+    source = open(effects.__file__).read()
+    assert "hydrodrive_ros.pump" not in source and "PumpStage" not in source
+
+
+def test_model_file_validation():
+    ok = effects.model_from_file_mapping({"K": 0.16, "a": 0.7, "backlash": 0.7, "deadzone": 0.05}, "m.yaml")
+    assert ok.effects == {"deadzone": 0.05}
+    with pytest.raises(ParameterError, match=r"m.yaml.deadzone"):
+        effects.model_from_file_mapping({"K": 0.16, "a": 0.7, "backlash": 0.7, "deadzone": 5.0}, "m.yaml")
+    with pytest.raises(ParameterError, match=r"m.yaml.colour: unknown model key"):
+        effects.model_from_file_mapping({"K": 0.16, "a": 0.7, "backlash": 0.7, "colour": 1}, "m.yaml")
+    model = effects.to_model({**effects.model_params(ok), "rate_limit": math.inf})
+    assert model.effects == {"deadzone": 0.05}  # neutral effects are not written
+
+
+def test_every_candidate_of_the_issue_exists_with_its_parameter():
+    expected = {"backlash": "backlash", "transport_delay": "delay", "deadzone": "deadzone",
+                "saturation": "saturation", "gain_asymmetry": "reverse_gain_ratio", "rate_limit": "rate_limit"}
+    for name, key in expected.items():
+        assert effects.EFFECTS[name].keys == (key,)
+    assert set(PlantEffects.BOUNDS) <= effects.EFFECT_KEYS
