@@ -6,7 +6,9 @@ tests (745 rpm). The baseline is ``scipy.signal.lfilter`` running only the linea
 H(z) = K (1 - a) / (1 - a z^-1) on omega * u, one call per distinct pole, along the time axis
 of the same (steps, wheels) array. The plant adds everything else: 8-bit quantisation and
 saturation, the dead time, wheel position, the play operator (backlash), eq. 3 noise with
-Gaussian draws, pulse counting and the unsigned measurement (abs of the sensor travel).
+Gaussian draws, the unsigned sensor travel (abs) and pulse counting. What is timed is
+``Plant.run`` itself, which returns speed, position, sensor position and cumulative pulses
+(four (steps, wheels) arrays); turning pulses into m/s is left out, as it is for lfilter.
 
 Each side runs three times (quick: twice), alternating, and the best time of each is
 reported: first touch of the large arrays and other load on the machine make single runs
@@ -23,7 +25,6 @@ import time
 import numpy as np
 from scipy.signal import lfilter
 
-from hydrodrive_ros.encoder import speed_from_pulses
 from hydrodrive_ros.parameters import load_system
 from hydrodrive_ros.plant import Plant
 
@@ -78,9 +79,7 @@ def measure(wheels_n: int, steps: int, repeats: int) -> dict:
         best[name][1] = min(best[name][1], time.process_time() - cpu)
 
     def full_plant() -> None:
-        plant = Plant(wheels, system.sample_time, encoder=system.encoder, noise=True, rng=0)
-        trace = plant.run(u, omega)
-        speed_from_pulses(np.diff(trace.pulses, axis=0), system.sample_time, system.encoder)
+        Plant(wheels, system.sample_time, encoder=system.encoder, noise=True, rng=0).run(u, omega)
 
     x = u * omega  # the input of eq. 1, made outside the timing
     for _ in range(repeats):

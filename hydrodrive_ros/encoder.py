@@ -56,19 +56,24 @@ class Encoder:
     def reset(self) -> None:
         self.travel[:] = 0.0
 
-    def count(self, travel: np.ndarray) -> np.ndarray:
-        """Cumulative pulse count (int64) for a cumulative travel in m."""
+    def count(self, travel: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Cumulative pulse count (int64) for a cumulative travel in m (into int64 ``out`` if given)."""
         pulses = np.divide(travel, self.params.pulse_length)
         pulses += 1e-9
-        return np.floor(pulses, out=pulses).astype(np.int64)
+        np.floor(pulses, out=pulses)
+        if out is None:
+            return pulses.astype(np.int64)
+        out[...] = pulses  # whole numbers already: the cast to int64 is exact
+        return out
 
     def step(self, sensor_travel: np.ndarray, k_noise: np.ndarray, w: np.ndarray) -> np.ndarray:
         """Add one step of sensor travel (m, unsigned); return the cumulative pulse count."""
         self.travel = self.travel + noisy_travel(sensor_travel, k_noise, w)
         return self.count(self.travel)
 
-    def run(self, sensor_travel: np.ndarray, k_noise: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """``step`` for every row of ``sensor_travel`` (time on axis 0)."""
+    def run(self, sensor_travel: np.ndarray, k_noise: np.ndarray, w: np.ndarray,
+            out: np.ndarray | None = None) -> np.ndarray:
+        """``step`` for every row of ``sensor_travel`` (time on axis 0), into ``out`` if given."""
         total = noisy_travel(sensor_travel, k_noise, w)
         self.travel = accumulate(self.travel, total, out=total)
-        return self.count(total)
+        return self.count(total, out)

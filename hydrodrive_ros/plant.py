@@ -133,5 +133,5 @@ class Plant:
         np.subtract(sensor[1:], sensor[:-1], out=travel[1:])
         np.abs(travel, out=travel)
         self.rng.standard_normal(out=w)
-        out.pulses[rows] = self.encoder.run(travel, self.k_noise, w)
+        self.encoder.run(travel, self.k_noise, w, out=out.pulses[rows])
         self.position, self.sensor = position[-1].copy(), sensor[-1].copy()
