@@ -24,8 +24,9 @@ ALLOWED_IMPORTS = {"launch", "launch.actions", "launch.substitutions", "launch.l
 
 
 def _setup():
-    import setuptools  # noqa: F401  (provides distutils on Python >= 3.12)
     from distutils.core import run_setup
+
+    import setuptools  # noqa: F401  (provides distutils on Python >= 3.12)
 
     cwd = os.getcwd()
     os.chdir(REPO)
@@ -136,3 +137,14 @@ def test_sim_launch_adds_plant_sim_on_vcan0():
     assert defaults["channel"] == "can0" and defaults["interface"] == "socketcan"
     assert {_value(k.value, _constants(vehicle)) for c in _calls(vehicle, "Node") for k in c.keywords
             if k.arg == "executable"} == {"can_bridge", "controller"}
+
+
+def test_launch_imports_are_exec_depends():
+    import xml.etree.ElementTree as ET
+
+    depends = {e.text for e in ET.parse(REPO / "package.xml").getroot() if e.tag in ("exec_depend", "depend")}
+    assert "ros2launch" in depends  # provides `ros2 launch`
+    for path in LAUNCH_FILES:
+        tree = ast.parse(path.read_text())
+        roots = {n.module.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)} - {"os"}
+        assert roots <= depends, f"{path.name} imports {roots - depends}, not exec_depends of package.xml"
