@@ -20,7 +20,7 @@ import numpy as np
 
 from hydrodrive_ros.data import effects
 from hydrodrive_ros.data.fitting import Dim, GridSearch, noise_sigma, relative_noise, run_searches, scaled_sse
-from hydrodrive_ros.data.log_table import LogTable, parts_mask
+from hydrodrive_ros.data.log_table import LogError, LogTable, parts_mask
 from hydrodrive_ros.parameters import EncoderParams, WheelModel, WheelParams
 
 WARMUP_S = 3.0  # s after the start of each contiguous part not scored (unknown initial state)
@@ -147,7 +147,6 @@ def identify(table: LogTable, *, encoder: EncoderParams | None = None, settings:
             k_noise = k_est
     n_lin = int(linear.sum())
     if n_lin < 50:
-        from hydrodrive_ros.data.log_table import LogError
         raise LogError(f"{table.source}: too short to fit: only {n_lin} samples with the sensor gap closed "
                        "(need long runs in one direction)")
 

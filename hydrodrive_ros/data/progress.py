@@ -27,8 +27,8 @@ class Progress:
     def __call__(self, message: str) -> None:
         self.message = message
         if self.enabled:
-            end = "\n"
-            self.stream.write(f"\r[{self.elapsed():6.1f} s] {message}{end}")
+            start = "\r" if self.tty else ""  # overwrite a sub-step line on a terminal
+            self.stream.write(f"{start}[{self.elapsed():6.1f} s] {message}\n")
             self.stream.flush()
 
     def step(self, i: int, n: int) -> None:
