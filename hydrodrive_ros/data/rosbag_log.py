@@ -1,6 +1,6 @@
 """rosbag2 recordings of the nodes' topics into the log table (``rosbags`` library, no ROS needed).
 
-Topics (hydrodrive_ros/nodes/topics.py, all sensor_msgs/JointState):
+Topics (hydrodrive_ros/topic_names.py, all sensor_msgs/JointState):
 ``/hydrodrive/pump_command`` effort[i] = u of wheel name[i]; ``/hydrodrive/measured_speed``
 velocity[i] = unsigned encoder speed (m/s) over the sample ending at the stamp;
 ``/hydrodrive/engine_speed`` velocity[0] = engine speed in rev/s (NaN: no valid speed).
@@ -20,12 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from hydrodrive_ros.data.log_table import LogError, LogTable, build_table
-
-try:  # the names come from the node contract; it imports rclpy only for the QoS profiles
-    from hydrodrive_ros.nodes.topics import ENGINE_SPEED, MEASURED_SPEED, PUMP_COMMAND
-except ImportError:  # no ROS on this machine: the same names (test_rosbag_log checks they agree)
-    PUMP_COMMAND, MEASURED_SPEED, ENGINE_SPEED = ("/hydrodrive/pump_command", "/hydrodrive/measured_speed",
-                                                  "/hydrodrive/engine_speed")
+from hydrodrive_ros.topic_names import ENGINE_SPEED, MEASURED_SPEED, PUMP_COMMAND
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 STALE_MEASUREMENT_S = 0.25

@@ -1,38 +1,14 @@
-"""Topic names, message conventions and QoS shared by the nodes (the node-to-node contract).
+"""Topic names (hydrodrive_ros.topic_names, the node-to-node contract) plus their QoS profiles.
 
-| topic | type | QoS | content |
-|---|---|---|---|
-| /hydrodrive/setpoint | sensor_msgs/JointState | reliable, depth 10 | name[i] = wheel, velocity[i] = setpoint m/s |
-| /hydrodrive/<wheel>/setpoint | std_msgs/Float64 | reliable, depth 10 | setpoint of one wheel, m/s |
-| /hydrodrive/measured_speed | sensor_msgs/JointState | sensor data | velocity[i] = unsigned encoder speed m/s; stamp = bus time of the frame |
-| /hydrodrive/engine_speed | sensor_msgs/JointState | sensor data | name ["engine"], velocity [rev/s]; NaN = no valid engine speed (J1939 error / not available) |
-| /hydrodrive/pump_command | sensor_msgs/JointState | reliable, depth 10 | effort[i] = pump command u in [-1, 1] |
-| /hydrodrive/wheel_state | diagnostic_msgs/DiagnosticArray | reliable, depth 10 | one status per wheel: mode, beta, speed_estimate, u, setpoint |
-| /hydrodrive/true_speed | sensor_msgs/JointState | sensor data | plant_sim only: velocity[i] = true signed speed m/s, position[i] = wheel position m, effort[i] = u the pump ECU applies |
-| /hydrodrive/bus_health | diagnostic_msgs/DiagnosticArray | reliable, depth 10 | frames/s, drops, errors, reconnects |
-| /diagnostics | diagnostic_msgs/DiagnosticArray | reliable, depth 10 | health of every node |
+Commands and state are reliable; measurements use the sensor-data profile (best effort,
+small queue) so that a late sample is dropped rather than delivered stale.
 """
 
 from __future__ import annotations
 
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
-NAMESPACE = "/hydrodrive"
-SETPOINT = f"{NAMESPACE}/setpoint"
-MEASURED_SPEED = f"{NAMESPACE}/measured_speed"
-ENGINE_SPEED = f"{NAMESPACE}/engine_speed"
-PUMP_COMMAND = f"{NAMESPACE}/pump_command"
-WHEEL_STATE = f"{NAMESPACE}/wheel_state"
-BUS_HEALTH = f"{NAMESPACE}/bus_health"
-TRUE_SPEED = f"{NAMESPACE}/true_speed"
-DIAGNOSTICS = "/diagnostics"
-ENGINE_JOINT = "engine"
-
-
-def wheel_setpoint(wheel: str) -> str:
-    """Per-wheel std_msgs/Float64 setpoint topic."""
-    return f"{NAMESPACE}/{wheel}/setpoint"
-
+from hydrodrive_ros.topic_names import *  # noqa: F403 - the names are this module's API too
 
 COMMANDS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)

@@ -10,12 +10,6 @@ from hydrodrive_ros.data.logs import kind_of, load_log
 from hydrodrive_ros.data.synthetic import open_loop_table
 
 
-def test_topic_names_follow_the_node_contract():
-    topics = pytest.importorskip("hydrodrive_ros.nodes.topics")
-    assert (rosbag_log.PUMP_COMMAND, rosbag_log.MEASURED_SPEED, rosbag_log.ENGINE_SPEED) == (
-        topics.PUMP_COMMAND, topics.MEASURED_SPEED, topics.ENGINE_SPEED)
-
-
 def test_bag_round_trip_matches_the_csv_table(tmp_path, wheel1):
     t, u, rpm = excitation_for(120.0)
     table, _ = open_loop_table(t, u, rpm, wheel1, seed=1)
