@@ -69,6 +69,6 @@ def test_every_declared_parameter_is_documented(declared):
 def test_every_topic_is_documented():
     rows = _table_rows(_section())
     names = [topics.SETPOINT, topics.MEASURED_SPEED, topics.ENGINE_SPEED, topics.PUMP_COMMAND, topics.WHEEL_STATE,
-             topics.BUS_HEALTH, topics.DIAGNOSTICS, "/clock", "/hydrodrive/true_speed",
+             topics.BUS_HEALTH, topics.DIAGNOSTICS, "/clock", topics.TRUE_SPEED,
              topics.wheel_setpoint("<wheel>")]
     assert [n for n in names if n not in rows] == []

@@ -24,7 +24,7 @@ from hydrodrive_ros.switching import Mode
 
 # Best effort matches both reliable and best-effort publishers; deep so nothing is lost in bursts.
 OBSERVE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
-TRUE_SPEED_TOPIC = getattr(topics, "TRUE_SPEED", f"{topics.NAMESPACE}/true_speed")
+TRUE_SPEED_TOPIC = topics.TRUE_SPEED
 
 
 def parse_mode(text: str) -> int:
