@@ -11,7 +11,6 @@ step ``dt`` the same time constant gives a_dt = a ** (dt / 0.1).
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import lfilter
 
 # From this many channels on, FirstOrderLag.run steps rows instead of calling lfilter per pole.
 ROW_RECURSION_MIN_CHANNELS = 64
@@ -46,6 +45,10 @@ class FirstOrderLag:
         """Filter ``x`` of shape (steps, n), into ``out`` if given."""
         if x.shape[1] >= ROW_RECURSION_MIN_CHANNELS:
             return self._run_rows(x, out)
+        # Imported here: scipy.signal is over half the import time of every node, which only
+        # ever calls ``step`` (seconds per process start in the emulated vcan test VM).
+        from scipy.signal import lfilter
+
         unit = np.empty_like(x, dtype=float)
         for a in np.unique(self.a):
             cols = np.flatnonzero(self.a == a)
