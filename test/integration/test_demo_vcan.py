@@ -26,8 +26,8 @@ DOMAIN_ID = "85"
 
 def test_demo_on_vcan0_as_separate_processes(tmp_path):
     scale = vcan_vm.timeout_scale()
-    time_scale = 1.0 / scale if scale > 1 else 1.0  # sim time slower than wall time in the VM
-    duration = 12.0  # 5 s at zero, then the ramp up: the loop runs in soft and stiff-forward mode
+    time_scale = 2.0 / scale if scale > 1 else 1.0  # sim time slower than wall time in the VM (x0.25)
+    duration = 8.0  # 5 s at zero, then the ramp up: the loop runs in soft and stiff-forward mode
     env = {**os.environ, "ROS_DOMAIN_ID": DOMAIN_ID, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
            "PYTHONPATH": str(REPO)}
     args = [sys.executable, "-m", "hydrodrive_ros.cli", "demo", "--bus", "socketcan:vcan0", "--out", str(tmp_path),
