@@ -1,0 +1,778 @@
+"""The three nodes as separate OS processes on SocketCAN, observed from the bus and the topics.
+
+Used by the vcan scenario tests (``test_vcan_scenarios.py``); everything here runs where vcan0
+exists (on the host, or inside the QEMU VM of ``vcan_vm.py``), never at import time.
+
+* ``installed_package()``: the package installed as colcon's ament_python build does it, once
+  per source state (cached under ``.cache/vcan-install/<hash>-<pid>/``): the nodes run from
+  ``install/hydrodrive_ros/lib/hydrodrive_ros/<exe>``, importing the installed copy.
+* ``NodeProcess``: one executable: start, SIGTERM/SIGINT/SIGKILL, SIGSTOP/SIGCONT, exit time.
+* ``BusRecorder``: a python-can socketcan listener on vcan0 that keeps every frame (kernel
+  timestamps) and writes each scenario's ``candump -L`` log with the CAN core's CandumpWriter.
+  It rides over ENETDOWN (``ip link set vcan0 down``), unlike ``can.Notifier``.
+* ``Observer``: a small rclpy node in the test process: publishes setpoints, records pump
+  commands, wheel state, true/measured/engine speed, /diagnostics and bus health, sets
+  plant_sim parameters (fault injection) through its parameter service.
+* ``System``: the three processes plus recorder and observer; ``Scenario``: per-test artifacts
+  (bus log, node logs, observations), kept under ``test-artifacts/vcan/<test>/`` on failure.
+
+Times: bus frames carry kernel receive timestamps (CLOCK_REALTIME, s); node messages carry
+their publisher's wall-clock stamps; both are compared on that one clock.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import shutil
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+import vcan_vm
+import yaml
+
+from hydrodrive_ros.can.can_map import CanMap, CommandFrame, EncoderFrame, EngineSpeed, FrameDropped
+from hydrodrive_ros.can.candump import CandumpWriter
+from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_system
+
+REPO = Path(__file__).resolve().parents[2]
+PACKAGE = "hydrodrive_ros"
+EXECUTABLES = ("plant_sim", "can_bridge", "controller")
+PACKAGE_FILES = ("setup.py", "setup.cfg", "package.xml", "resource", "hydrodrive_ros", "config", "launch")
+INSTALL_CACHE = Path(os.environ.get("HYDRODRIVE_INSTALL_CACHE", REPO / ".cache" / "vcan-install"))
+ARTIFACTS = REPO / "test-artifacts" / "vcan"
+CHANNEL = "vcan0"
+STOP_ORDER = ("controller", "can_bridge", "plant_sim")  # controller neutral first, the pump side last
+
+
+def scaled(seconds: float) -> float:
+    """A harness wait (never a behavioural deadline), scaled for the emulated guest CPU."""
+    return seconds * vcan_vm.timeout_scale()
+
+
+class ScenarioError(AssertionError):
+    """A scenario could not get where it needed to (timeout, dead process); message has the numbers."""
+
+
+# --------------------------------------------------------------------------------------------
+# Installed package
+
+
+@dataclass(frozen=True)
+class Install:
+    prefix: Path  # install/hydrodrive_ros
+    env: dict[str, str]  # the installed copy on PYTHONPATH (not the source tree), AMENT_PREFIX_PATH
+    build_s: float  # 0 when the cached build was reused
+
+    def executable(self, name: str) -> Path:
+        return self.prefix / "lib" / PACKAGE / name
+
+    @property
+    def config(self) -> Path:
+        return self.prefix / "share" / PACKAGE / "config" / "hydrodrive.yaml"
+
+
+def source_hash() -> str:
+    """Hash of everything the build installs (a changed source means a new build)."""
+    digest = hashlib.sha256()
+    for name in PACKAGE_FILES:
+        path = REPO / name
+        files = [path] if path.is_file() else sorted(p for p in path.rglob("*") if p.is_file())
+        for f in files:
+            if "__pycache__" in f.parts or f.suffix == ".pyc":
+                continue
+            digest.update(str(f.relative_to(REPO)).encode() + b"\0" + f.read_bytes() + b"\0")
+    digest.update(sys.executable.encode())
+    return digest.hexdigest()[:16]
+
+
+def _base_env() -> dict[str, str]:
+    drop = ("PYTHONPATH", "AMENT_PREFIX_PATH", "PYTHONDONTWRITEBYTECODE", "COLCON_PREFIX_PATH")
+    return {k: v for k, v in os.environ.items() if k not in drop}
+
+
+def _site_packages(prefix: Path) -> Path:
+    return prefix / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}" / "site-packages"
+
+
+def _build(ws: Path) -> Path:
+    """Install the package into ``ws/install/hydrodrive_ros`` with the steps colcon's ament_python
+    build runs (``setup.py build`` + ``install --single-version-externally-managed``).
+
+    Not colcon itself: colcon's own start-up costs minutes in the emulated guest; test_colcon.py
+    covers ``colcon build`` and ``ros2 run`` resolution. Byte-compiled (setup.py install does it
+    unless PYTHONDONTWRITEBYTECODE, which ./run sets), so no node start compiles the package again.
+    """
+    src = ws / "src" / PACKAGE
+    src.mkdir(parents=True)
+    for name in PACKAGE_FILES:
+        path = REPO / name
+        if path.is_dir():
+            shutil.copytree(path, src / name, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        else:
+            shutil.copy2(path, src / name)
+    prefix = ws / "install" / PACKAGE
+    build = ws / "build" / PACKAGE
+    argv = [sys.executable, "setup.py", "-q", "egg_info", "--egg-base", str(build),
+            "build", "--build-base", str(build),
+            "install", "--prefix", str(prefix), "--record", str(build / "install.log"),
+            "--single-version-externally-managed"]
+    build.mkdir(parents=True)
+    res = subprocess.run(argv, cwd=src, env=_base_env(), capture_output=True, text=True, timeout=scaled(300))
+    if res.returncode != 0:
+        raise ScenarioError(f"installing the package failed in {ws}:\n{res.stdout[-3000:]}\n{res.stderr[-3000:]}")
+    return prefix
+
+
+_INSTALL: Install | None = None
+
+
+def installed_package() -> Install:
+    """The installed package (built once per source state, reused across sessions) and its environment:
+    the installed copy first on PYTHONPATH, the source tree not on it, AMENT_PREFIX_PATH for the share."""
+    global _INSTALL
+    if _INSTALL is not None:
+        return _INSTALL
+    key = source_hash()
+    INSTALL_CACHE.mkdir(parents=True, exist_ok=True)
+    done = sorted(INSTALL_CACHE.glob(f"{key}-*/complete"))
+    t0 = time.monotonic()
+    if done:
+        ws, build_s = done[0].parent, 0.0
+    else:
+        for old in INSTALL_CACHE.iterdir():  # older source states: kept a day (other checkouts)
+            if old.is_dir() and time.time() - old.stat().st_mtime > 86400:
+                shutil.rmtree(old, ignore_errors=True)
+        ws = INSTALL_CACHE / f"{key}-{os.getpid()}"
+        shutil.rmtree(ws, ignore_errors=True)
+        _build(ws)
+        (ws / "complete").write_text(f"built {time.ctime()}\n")
+        build_s = time.monotonic() - t0
+    prefix = ws / "install" / PACKAGE
+    env = _base_env()
+    env.update(PYTHONPATH=str(_site_packages(prefix)), AMENT_PREFIX_PATH=str(prefix),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    _INSTALL = Install(prefix, env, build_s)
+    return _INSTALL
+
+
+# --------------------------------------------------------------------------------------------
+# Processes
+
+
+class NodeProcess:
+    """One node executable as an OS process; its output goes to ``log``."""
+
+    def __init__(self, name: str, argv: list[str], env: dict[str, str], log: Path) -> None:
+        self.name, self.argv, self.env, self.log = name, argv, env, log
+        self.proc: subprocess.Popen | None = None
+        self.started_at = 0.0  # wall time, s
+        self.exited_at: float | None = None  # wall time at which wait() returned
+        self.paused = False
+        self.starts = 0
+        self._waiter: threading.Thread | None = None
+
+    def start(self) -> None:
+        with self.log.open("a") as fh:
+            fh.write(f"\n===== start {self.starts + 1} at {time.time():.6f}: {' '.join(self.argv)}\n")
+        fh = self.log.open("a")
+        self.proc = subprocess.Popen(self.argv, env=self.env, stdout=fh, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL, cwd=self.log.parent)
+        fh.close()
+        self.started_at, self.exited_at, self.paused = time.time(), None, False
+        self.starts += 1
+        proc = self.proc
+        self._waiter = threading.Thread(target=self._wait, args=(proc,), daemon=True, name=f"wait-{self.name}")
+        self._waiter.start()
+
+    def _wait(self, proc: subprocess.Popen) -> None:
+        proc.wait()
+        if proc is self.proc:
+            self.exited_at = time.time()
+
+    @property
+    def alive(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    @property
+    def returncode(self) -> int | None:
+        return None if self.proc is None else self.proc.poll()
+
+    def signal(self, sig: int) -> float:
+        """Send ``sig``; returns the wall time just before sending."""
+        if not self.alive:
+            raise ScenarioError(f"{self.name} is not running (exit code {self.returncode}); log {self.log}")
+        t = time.time()
+        self.proc.send_signal(sig)
+        if sig == signal.SIGSTOP:
+            self.paused = True
+        elif sig == signal.SIGCONT:
+            self.paused = False
+        return t
+
+    def wait_exit(self, timeout: float) -> int:
+        try:
+            rc = self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired as exc:
+            raise ScenarioError(f"{self.name} did not exit within {timeout:.0f} s; log {self.log}") from exc
+        if self._waiter is not None:
+            self._waiter.join(timeout=1.0)
+        return rc
+
+    def stop(self, timeout: float) -> int | None:
+        """SIGINT (after SIGCONT if paused), SIGKILL if it does not exit in ``timeout`` s."""
+        if not self.alive:
+            return self.returncode
+        if self.paused:
+            self.signal(signal.SIGCONT)
+        self.proc.send_signal(signal.SIGINT)
+        try:
+            return self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            return self.proc.wait()
+
+    def log_tail(self, n: int = 30) -> str:
+        try:
+            lines = self.log.read_text(errors="replace").splitlines()
+        except FileNotFoundError:
+            return "(no log)"
+        return "\n".join(lines[-n:])
+
+
+# --------------------------------------------------------------------------------------------
+# The bus
+
+
+@dataclass(frozen=True)
+class Frame:
+    t: float  # kernel receive timestamp, s (CLOCK_REALTIME)
+    id: int
+    data: bytes
+
+
+class BusRecorder:
+    """Keeps every frame seen on ``channel`` (kernel timestamps) and writes candump logs.
+
+    ``log_to(path)`` starts a new candump file (one per scenario). ENETDOWN (link down) is
+    counted in ``errors`` and the socket is used on (the kernel reports it once per socket).
+    """
+
+    def __init__(self, channel: str = CHANNEL) -> None:
+        self.channel = channel
+        self.bus = can.Bus(interface="socketcan", channel=channel, receive_own_messages=False)
+        self.frames: list[Frame] = []
+        self.errors: list[tuple[float, str]] = []
+        self._writer: CandumpWriter | None = None
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True, name="bus-recorder")
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                msg = self.bus.recv(0.05)
+            except (can.CanError, OSError) as exc:
+                self.errors.append((time.time(), str(exc)))
+                self._stop.wait(0.01)
+                continue
+            if msg is None or msg.is_error_frame:
+                continue
+            self.frames.append(Frame(msg.timestamp, msg.arbitration_id, bytes(msg.data)))
+            with self._lock:
+                if self._writer is not None:
+                    self._writer.on_message_received(msg)
+
+    def log_to(self, path: Path | None) -> None:
+        with self._lock:
+            if self._writer is not None:
+                self._writer.stop()
+            self._writer = CandumpWriter(path, channel=self.channel) if path is not None else None
+
+    def since(self, t0: float, t1: float = math.inf) -> list[Frame]:
+        return [f for f in list(self.frames) if t0 <= f.t < t1]
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self.log_to(None)
+        self.bus.shutdown()
+
+
+class Injector:
+    """Raw SocketCAN sender for the test's own frames (no python-can per-frame overhead: floods)."""
+
+    FMT = "=IB3x8s"
+
+    def __init__(self, channel: str = CHANNEL) -> None:
+        self.sock = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+        self.sock.bind((channel,))
+        self.sent = 0
+
+    @classmethod
+    def pack(cls, frame_id: int, data: bytes, extended: bool = True) -> bytes:
+        can_id = frame_id | (socket.CAN_EFF_FLAG if extended else 0)
+        return struct.pack(cls.FMT, can_id, len(data), bytes(data).ljust(8, b"\0"))
+
+    def send(self, frame_id: int, data: bytes, extended: bool = True) -> None:
+        self.send_raw(self.pack(frame_id, data, extended))
+
+    def send_raw(self, raw: bytes) -> None:
+        for attempt in range(3):
+            try:
+                self.sock.send(raw)
+                self.sent += 1
+                return
+            except OSError as exc:  # ENETDOWN once after a link cycle; ENOBUFS when the queue is full
+                if attempt == 2:
+                    raise
+                time.sleep(0.001 if exc.errno == 105 else 0.0)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+@dataclass
+class Commands:
+    """Command frames of one time range, per pump: kernel time, u (from the duties), alive counter."""
+
+    t: list[np.ndarray]
+    u: list[np.ndarray]
+    alive: list[np.ndarray]
+
+    def first_neutral_after(self, t0: float) -> float:
+        """Earliest time at or after t0 by which every pump has received a neutral frame (inf: never)."""
+        times = []
+        for t, u in zip(self.t, self.u, strict=True):
+            hit = np.flatnonzero((t >= t0) & (u == 0.0))
+            times.append(t[hit[0]] if len(hit) else math.inf)
+        return max(times) if times else math.inf
+
+    def last_driving_before(self, t1: float) -> float:
+        """Latest time before t1 of a non-neutral frame on any pump (-inf: none)."""
+        best = -math.inf
+        for t, u in zip(self.t, self.u, strict=True):
+            hit = np.flatnonzero((t < t1) & (u != 0.0))
+            if len(hit):
+                best = max(best, float(t[hit[-1]]))
+        return best
+
+
+class BusView:
+    """Decodes recorded frames with the CAN map (frames that do not decode are skipped)."""
+
+    def __init__(self, can_map: CanMap) -> None:
+        self.can_map = can_map
+
+    def decode(self, frames: Iterable[Frame]) -> list[tuple[Frame, object]]:
+        out = []
+        for f in frames:
+            try:
+                decoded = self.can_map.decode(f.id, f.data)
+            except FrameDropped:
+                continue
+            if decoded is not None:
+                out.append((f, decoded))
+        return out
+
+    def commands(self, frames: Iterable[Frame], n: int) -> Commands:
+        rows: list[list[tuple[float, float, int]]] = [[] for _ in range(n)]
+        for f, d in self.decode(frames):
+            if isinstance(d, CommandFrame) and d.index < n:
+                rows[d.index].append((f.t, (d.duty_a - d.duty_b) / 255.0, d.alive))
+        arr = [np.array(r, dtype=float).reshape(-1, 3) for r in rows]
+        return Commands([a[:, 0] for a in arr], [a[:, 1] for a in arr], [a[:, 2].astype(int) for a in arr])
+
+    def times(self, frames: Iterable[Frame], kind: type) -> np.ndarray:
+        return np.array([f.t for f, d in self.decode(frames) if isinstance(d, kind)])
+
+    def engine(self, frames: Iterable[Frame]) -> list[tuple[float, EngineSpeed]]:
+        return [(f.t, d) for f, d in self.decode(frames) if isinstance(d, EngineSpeed)]
+
+    def encoder_times(self, frames: Iterable[Frame]) -> np.ndarray:
+        return self.times(frames, EncoderFrame)
+
+
+# --------------------------------------------------------------------------------------------
+# Topics
+
+
+@dataclass
+class Record:
+    """One received message: wall time at reception, header stamp (s), parsed content."""
+
+    t: float
+    stamp: float
+    value: Any
+
+
+def _stamp(header) -> float:
+    return header.stamp.sec + header.stamp.nanosec * 1e-9
+
+
+def _status_dict(status) -> dict[str, Any]:
+    return {"name": status.name, "level": int.from_bytes(status.level, "little") if isinstance(status.level, bytes)
+            else int(status.level), "message": status.message, "values": {kv.key: kv.value for kv in status.values}}
+
+
+class Observer:
+    """rclpy in the test process: an observer node (and optional extra nodes) spun by a thread."""
+
+    def __init__(self, wheel_names: Sequence[str], domain_id: int) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.parameter_client import AsyncParameterClient
+        from rclpy.signals import SignalHandlerOptions
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64
+
+        from hydrodrive_ros.nodes import topics
+        from hydrodrive_ros.nodes.recorder import OBSERVE_QOS
+
+        self.names = list(wheel_names)
+        self.n = len(self.names)
+        self.context = rclpy.Context()  # own context, no signal handlers: pytest keeps Ctrl-C
+        rclpy.init(args=[], context=self.context, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = Node("vcan_test_observer", context=self.context, use_global_arguments=False)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._JointState, self._Float64 = JointState, Float64
+        self.records: dict[str, list[Record]] = {k: [] for k in (
+            "pump_command", "wheel_state", "true_speed", "measured_speed", "engine_speed", "diagnostics",
+            "bus_health")}
+        node = self.node
+        sub = node.create_subscription
+        sub(JointState, topics.PUMP_COMMAND, lambda m: self._add("pump_command", m, self._efforts(m)),
+            topics.COMMANDS_QOS)
+        sub(DiagnosticArray, topics.WHEEL_STATE, lambda m: self._add("wheel_state", m, self._wheels(m)),
+            topics.STATE_QOS)
+        sub(JointState, topics.TRUE_SPEED, self._on_true, OBSERVE_QOS)
+        sub(JointState, topics.MEASURED_SPEED,
+            lambda m: self._add("measured_speed", m, dict(zip(m.name, m.velocity, strict=False))), OBSERVE_QOS)
+        sub(JointState, topics.ENGINE_SPEED,
+            lambda m: self._add("engine_speed", m, dict(zip(m.name, m.velocity, strict=False))), OBSERVE_QOS)
+        sub(DiagnosticArray, topics.DIAGNOSTICS,
+            lambda m: self._add("diagnostics", m, [_status_dict(s) for s in m.status]), topics.STATE_QOS)
+        sub(DiagnosticArray, topics.BUS_HEALTH,
+            lambda m: self._add("bus_health", m, [_status_dict(s) for s in m.status]), topics.STATE_QOS)
+        self.setpoint_pub = node.create_publisher(JointState, topics.SETPOINT, topics.COMMANDS_QOS)
+        self.wheel_pubs = {w: node.create_publisher(Float64, topics.wheel_setpoint(w), topics.COMMANDS_QOS)
+                           for w in self.names}
+        self.setpoint: np.ndarray | None = None  # published at 20 Hz while not None
+        self.setpoints_sent = 0
+        self.last_setpoint_t = 0.0  # wall time of the last setpoint message
+        node.create_timer(0.05, self._publish_setpoint)
+        self.plant_params = AsyncParameterClient(node, "plant_sim")
+        self._rclpy = rclpy
+        self._thread = threading.Thread(target=self._spin, daemon=True, name="observer-spin")
+        self._thread.start()
+
+    def _spin(self) -> None:
+        try:
+            self.executor.spin()
+        except Exception:  # shutdown while spinning
+            if self.context.ok():
+                raise
+
+    # -- recording ---------------------------------------------------------------------------
+    def _add(self, key: str, msg, value) -> None:
+        if value is not None:
+            self.records[key].append(Record(time.time(), _stamp(msg.header), value))
+
+    def _efforts(self, msg) -> np.ndarray | None:
+        by_name = dict(zip(msg.name, msg.effort, strict=False))
+        if any(n not in by_name for n in self.names):
+            return None
+        return np.array([by_name[n] for n in self.names])
+
+    def _on_true(self, msg) -> None:
+        index = {n: i for i, n in enumerate(msg.name)}
+        if any(n not in index for n in self.names):
+            return
+        v = np.array([msg.velocity[index[n]] for n in self.names])
+        u = np.array([msg.effort[index[n]] for n in self.names]) if len(msg.effort) == len(msg.name) else None
+        self._add("true_speed", msg, (v, u))
+
+    def _wheels(self, msg) -> dict[str, dict[str, str]] | None:
+        out = {}
+        for status in msg.status:
+            wheel = next((n for n in self.names if status.name == n or status.name.endswith(n)), None)
+            if wheel is not None:
+                out[wheel] = {kv.key: kv.value for kv in status.values}
+        return out if set(out) == set(self.names) else None
+
+    def since(self, key: str, t0: float, t1: float = math.inf, by: str = "t") -> list[Record]:
+        return [r for r in list(self.records[key]) if t0 <= getattr(r, by) < t1]
+
+    def wait_for(self, what: str, predicate: Callable[[], Any], timeout: float, poll: float = 0.02) -> Any:
+        """Poll ``predicate`` until it returns something truthy; ScenarioError after ``timeout`` s."""
+        end = time.monotonic() + timeout
+        while True:
+            value = predicate()
+            if value:
+                return value
+            if time.monotonic() > end:
+                raise ScenarioError(f"timed out after {timeout:.1f} s waiting for {what}")
+            time.sleep(poll)
+
+    # -- setpoints ---------------------------------------------------------------------------
+    def _publish_setpoint(self) -> None:
+        if self.setpoint is not None:
+            self.publish_setpoint(self.setpoint)
+
+    def publish_setpoint(self, values: Sequence[float]) -> None:
+        msg = self._JointState(name=list(self.names), velocity=[float(v) for v in values])
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        self.setpoint_pub.publish(msg)
+        self.setpoints_sent += 1
+        self.last_setpoint_t = time.time()
+
+    def publish_wheel_setpoint(self, wheel: str, value: float) -> None:
+        self.wheel_pubs[wheel].publish(self._Float64(data=float(value)))
+
+    # -- plant_sim parameters (fault injection) ----------------------------------------------
+    def set_plant(self, timeout: float, **values: Any) -> None:
+        from rclpy.parameter import Parameter
+
+        params = [Parameter(k.replace("__", "."), value=v) for k, v in values.items()]
+        if not self.plant_params.wait_for_services(timeout_sec=timeout):
+            raise ScenarioError(f"plant_sim parameter service not available within {timeout:.0f} s")
+        future = self.plant_params.set_parameters(params)
+        end = time.monotonic() + timeout
+        while not future.done() and time.monotonic() < end:
+            time.sleep(0.01)
+        if not future.done():
+            raise ScenarioError(f"plant_sim did not answer set_parameters {values} within {timeout:.0f} s")
+        failed = [r.reason for r in future.result().results if not r.successful]
+        if failed:
+            raise ScenarioError(f"plant_sim refused {values}: {failed}")
+
+    # -- extra nodes (the demo's setpoint player and recorder) --------------------------------
+    def add_node(self, node) -> None:
+        self.executor.add_node(node)
+        self.executor.wake()
+
+    def remove_node(self, node) -> None:
+        self.executor.remove_node(node)
+        node.destroy_node()
+
+    def close(self) -> None:
+        self.setpoint = None
+        self.executor.shutdown(timeout_sec=2.0)
+        self.node.destroy_node()
+        self.context.try_shutdown()
+        self._thread.join(timeout=5.0)
+
+
+# --------------------------------------------------------------------------------------------
+# Observation helpers
+
+
+def wheel_modes(rec: Record, names: Sequence[str]) -> list[str]:
+    return [rec.value[n]["mode"] for n in names]
+
+
+def wheel_values(rec: Record, names: Sequence[str], key: str) -> np.ndarray:
+    return np.array([float(rec.value[n][key]) for n in names])
+
+
+def statuses(records: Iterable[Record], name_part: str) -> list[tuple[float, dict]]:
+    """(reception time, status) of every status whose name contains ``name_part``."""
+    return [(r.t, s) for r in records for s in r.value if name_part in s["name"]]
+
+
+def health_value(records: Sequence[Record], key: str, status_part: str = "can_bridge: bus") -> list[float]:
+    """A numeric value of the bridge's bus status, one per bus-health message."""
+    out = []
+    for _, s in statuses(records, status_part):
+        if key in s["values"]:
+            try:
+                out.append(float(s["values"][key]))
+            except ValueError:
+                pass
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# System and scenarios
+
+
+@dataclass
+class SystemOptions:
+    domain_id: int
+    engine_rpm: float = 1500.0
+    seed: int = 7
+    plant: dict[str, Any] = field(default_factory=dict)
+    bridge: dict[str, Any] = field(default_factory=dict)
+    controller: dict[str, Any] = field(default_factory=dict)
+
+
+class System:
+    """plant_sim, can_bridge and controller as processes on vcan0, with recorder and observer."""
+
+    def __init__(self, opts: SystemOptions, run_dir: Path) -> None:
+        self.opts = opts
+        self.run_dir = run_dir
+        run_dir.mkdir(parents=True, exist_ok=True)
+        self.install = installed_package()
+        self.config = load_system(DEFAULT_CONFIG)
+        self.names = list(self.config.wheel_names)
+        self.n = len(self.names)
+        self.yaml = yaml.safe_load(DEFAULT_CONFIG.read_text())
+        self.can_map = CanMap()
+        self.view = BusView(self.can_map)
+        self.recorder = BusRecorder()
+        self.injector = Injector()
+        self.observer = Observer(self.names, opts.domain_id)
+        env = {**self.install.env, "ROS_DOMAIN_ID": str(opts.domain_id)}
+        params = run_dir / "scenario_params.yaml"
+        bus = {"interface": "socketcan", "channel": CHANNEL}
+        params.write_text(yaml.safe_dump({
+            "plant_sim": {"ros__parameters": {**bus, "engine_rpm": float(opts.engine_rpm), "seed": opts.seed,
+                                              **opts.plant}},
+            "can_bridge": {"ros__parameters": {**bus, **opts.bridge}},
+            "controller": {"ros__parameters": dict(opts.controller)},
+        }))
+        self.procs = {
+            name: NodeProcess(name, [str(self.install.executable(name)), "--ros-args", "--params-file",
+                                     str(self.install.config), "--params-file", str(params)],
+                              env, run_dir / f"{name}.log")
+            for name in EXECUTABLES}
+
+    def param(self, node: str, name: str) -> Any:
+        """A parameter value of config/hydrodrive.yaml (node section, then the shared one)."""
+        own = self.yaml.get(node, {}).get("ros__parameters", {})
+        return own[name] if name in own else self.yaml["/**"]["ros__parameters"][name]
+
+    @property
+    def sample_time(self) -> float:
+        return self.config.sample_time
+
+    # -- lifecycle -------------------------------------------------------------------------------
+    def ensure_running(self) -> list[str]:
+        """Start every node that is not running, continue every paused one; returns the started."""
+        started = []
+        for name in EXECUTABLES:
+            p = self.procs[name]
+            if p.alive and p.paused:
+                p.signal(signal.SIGCONT)
+            if not p.alive:
+                p.start()
+                started.append(name)
+        return started
+
+    def check_alive(self, names: Iterable[str] = EXECUTABLES) -> None:
+        dead = [n for n in names if not self.procs[n].alive]
+        if dead:
+            raise ScenarioError("; ".join(f"{n} exited with {self.procs[n].returncode}, log tail:\n"
+                                          f"{self.procs[n].log_tail()}" for n in dead))
+
+    def driving_state(self, since: float) -> Record | None:
+        """The latest wheel state after ``since`` with no wheel in neutral, else None."""
+        for rec in reversed(self.observer.since("wheel_state", since)):
+            if "neutral" not in wheel_modes(rec, self.names):
+                return rec
+            return None
+        return None
+
+    def wait_live(self, timeout: float, since: float | None = None) -> Record:
+        """Wait until the controller drives every wheel (fresh data, no neutral); checks processes."""
+        since = time.time() if since is None else since
+
+        def live():
+            self.check_alive()
+            return self.driving_state(since)
+
+        return self.observer.wait_for("the closed loop to come up (a wheel state with no wheel in neutral)",
+                                      live, timeout, poll=0.1)
+
+    def close(self) -> None:
+        for name in STOP_ORDER:
+            self.procs[name].stop(timeout=scaled(5))
+        self.observer.close()
+        self.injector.close()
+        self.recorder.close()
+
+
+class Scenario:
+    """One test's window on the system: its own candump log, artifacts kept on failure."""
+
+    def __init__(self, system: System, name: str, work: Path) -> None:
+        self.system, self.name = system, name
+        self.work = work
+        self.keep = ARTIFACTS / name
+        self.t0 = time.time()
+        self.notes: list[str] = []
+        work.mkdir(parents=True, exist_ok=True)
+        self.bus_log = work / "bus.log"
+        system.recorder.log_to(self.bus_log)
+
+    def note(self, text: str) -> None:
+        """A measured number for the report (printed; kept with the artifacts)."""
+        self.notes.append(text)
+        print(f"[{self.name}] {text}", flush=True)
+
+    def where(self) -> str:
+        return f"(candump log, node logs and notes of this run kept in {self.keep})"
+
+    def check(self, problems: Sequence[str]) -> None:
+        """Fail with every problem found (and the numbers noted so far) at once."""
+        if problems:
+            raise AssertionError("\n".join(problems) + "\nmeasured: " + "; ".join(self.notes) + "\n" + self.where())
+
+    def finish(self, failed: bool) -> None:
+        self.system.recorder.log_to(None)
+        (self.work / "notes.txt").write_text("\n".join(self.notes) + "\n")
+        if failed:
+            shutil.rmtree(self.keep, ignore_errors=True)
+            self.keep.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(self.bus_log, self.keep / "bus.log")
+            shutil.copy2(self.work / "notes.txt", self.keep / "notes.txt")
+            for proc in self.system.procs.values():
+                if proc.log.exists():
+                    shutil.copy2(proc.log, self.keep / proc.log.name)
+            self._dump_observations(self.keep / "topics.txt")
+            print(f"[{self.name}] artifacts kept in {self.keep}", flush=True)
+        else:
+            shutil.rmtree(self.keep, ignore_errors=True)
+
+    def _dump_observations(self, path: Path) -> None:
+        with path.open("w") as fh:
+            for key, records in self.system.observer.records.items():
+                for r in records:
+                    if r.t >= self.t0:
+                        fh.write(f"{r.t:.6f} {key} stamp={r.stamp:.6f} {r.value!r}\n")
+
+
+def wait_until(what: str, predicate: Callable[[], Any], timeout: float, poll: float = 0.02) -> Any:
+    end = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > end:
+            raise ScenarioError(f"timed out after {timeout:.1f} s waiting for {what}")
+        time.sleep(poll)
+
+
+def ip_link(state: str) -> None:
+    ip = shutil.which("ip") or "/usr/sbin/ip"
+    res = subprocess.run([ip, "link", "set", CHANNEL, state], capture_output=True, text=True, check=False)
+    if res.returncode != 0:
+        raise ScenarioError(f"ip link set {CHANNEL} {state} failed: {res.stderr.strip()}")
