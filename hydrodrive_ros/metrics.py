@@ -39,14 +39,28 @@ def hold_windows(r: np.ndarray, dt: float, min_s: float) -> list[tuple[int, int]
     return [(a, b) for a, b in pairwise(edges) if (b - a) * dt >= min_s]
 
 
+def sustained_oscillation(segment: np.ndarray, threshold: float) -> bool:
+    """True if ``segment`` (a held-setpoint stretch of speed, m/s) oscillates and does not die out.
+
+    Mean and linear trend are removed; the rest must swing more than ``threshold``
+    peak-to-peak, cross zero at least 4 times, and its last third must still swing at least
+    half as much as its first third (a decaying transient is not a limit cycle).
+    """
+    x = np.arange(len(segment))
+    residual = segment - np.polyval(np.polyfit(x, segment, 1), x)
+    crossings = np.count_nonzero(np.diff(np.sign(residual)))
+    third = len(residual) // 3
+    persists = np.ptp(residual[-third:]) >= 0.5 * np.ptp(residual[:third])
+    return bool(np.ptp(residual) > threshold and crossings >= 4 and persists)
+
+
 def limit_cycle(r: np.ndarray, v: np.ndarray, dt: float, *, settle_s: float = 4.0,
-                min_hold_s: float = 8.0, threshold_m_s: float = 0.15) -> np.ndarray:
+                min_hold_s: float = 8.0, threshold_m_s: float = 0.15, include_zero: bool = False) -> np.ndarray:
     """True per wheel if the true speed keeps oscillating while the setpoint is held.
 
-    Rule: in every hold of at least ``min_hold_s`` with r != 0, skip ``settle_s`` after the
-    change, remove the mean and the linear trend, and call it a limit cycle if the
-    peak-to-peak of what remains exceeds ``threshold_m_s`` plus 10 % of |r| and the residual
-    crosses zero at least 4 times (a sustained oscillation, not a slow drift).
+    Rule: in every hold of at least ``min_hold_s`` (r != 0 unless ``include_zero``), skip
+    ``settle_s`` after the change and apply ``sustained_oscillation`` with a threshold of
+    ``threshold_m_s`` plus 10 % of |r|.
     """
     r = np.asarray(r).reshape(len(r), -1)
     v = np.asarray(v).reshape(len(v), -1)
@@ -56,11 +70,7 @@ def limit_cycle(r: np.ndarray, v: np.ndarray, dt: float, *, settle_s: float = 4.
         for start, stop in hold_windows(r[:, j], dt, min_hold_s):
             level = r[start, j]
             segment = v[start + settle:stop, j]
-            if level == 0.0 or len(segment) < 10:
+            if (level == 0.0 and not include_zero) or len(segment) < 12:
                 continue
-            x = np.arange(len(segment))
-            residual = segment - np.polyval(np.polyfit(x, segment, 1), x)
-            crossings = np.count_nonzero(np.diff(np.sign(residual)))
-            if np.ptp(residual) > threshold_m_s + 0.1 * abs(level) and crossings >= 4:
-                found[j] = True
+            found[j] |= sustained_oscillation(segment, threshold_m_s + 0.1 * abs(level))
     return found

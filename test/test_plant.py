@@ -49,9 +49,11 @@ def test_run_equals_step_with_noise_and_effects():
     b = Plant(wheels, 0.1, effects=fx, rng=5)
     stepped = [a.step(row, 15.0) for row in u]
     batch = b.run(u, 15.0)
-    np.testing.assert_allclose(batch.speed, [s.speed for s in stepped], atol=1e-12)
-    np.testing.assert_allclose(batch.sensor, [s.sensor for s in stepped], atol=1e-9)
-    assert np.max(np.abs(batch.pulses - np.array([s.pulses for s in stepped]))) <= 1
+    # the batch path adds in the same order as step: identical to the last bit
+    np.testing.assert_array_equal(batch.speed, [s.speed for s in stepped])
+    np.testing.assert_array_equal(batch.position, [s.position for s in stepped])
+    np.testing.assert_array_equal(batch.sensor, [s.sensor for s in stepped])
+    np.testing.assert_array_equal(batch.pulses, [s.pulses for s in stepped])
 
 
 def test_finer_step_keeps_100ms_behaviour():
