@@ -172,3 +172,11 @@ def test_missing_socketcan_channel_is_a_one_line_error(tmp_path):
     proc = _demo("--out", str(tmp_path), "--bus", "socketcan:nosuchcan9", timeout=60)
     assert proc.returncode == 2 and "cannot open socketcan channel nosuchcan9" in proc.stderr, proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_single_executor_mode_runs_the_loop(tmp_path):
+    proc = _demo("--out", str(tmp_path), "--duration", "8", "--executor", "single")
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr[-3000:]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["controller_ticks"] >= 0.95 * summary["expected_ticks"], summary
+    assert all(0 < row["iae_m"] < 1.0 for row in summary["wheels"].values()), summary["wheels"]

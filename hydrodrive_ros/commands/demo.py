@@ -30,8 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="plant_sim noise seed, -1 for a random one")
     parser.add_argument("--plant-param", action="append", default=[], metavar="NAME=VALUE",
                         help="extra plant_sim parameter, e.g. a hidden effect: deadzone=0.08 (repeatable)")
-    parser.add_argument("--executor", choices=EXECUTOR_MODES, default="single",
-                        help="virtual bus: one executor for all nodes (default) or one per node in threads")
+    parser.add_argument("--executor", choices=EXECUTOR_MODES, default="threads",
+                        help="virtual bus: one executor per node, each in its own thread (default), or one "
+                             "executor for all nodes")
     parser.add_argument("--startup-timeout", type=float, default=20.0, metavar="S",
                         help="wall s allowed until the closed loop runs (default: %(default)s)")
     parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="parameter YAML (default: %(default)s)")

@@ -5,11 +5,14 @@ published by plant_sim.
 Two bus modes:
 
 * ``virtual`` (default): python-can's in-process ``virtual`` bus, every node in this process.
-  All nodes share ONE SingleThreadedExecutor spun by the main thread.  Why one and not one per
-  node in threads: every node is written for single-threaded callbacks, and the GIL lets only one
-  Python callback run at a time anyway, so threads would add GIL hand-offs (5 ms switch interval)
-  to the tick-to-frame path without adding parallelism; one executor keeps the order of callbacks
-  deterministic and the shutdown simple (``bench/bench_nodes.py`` measures the resulting latency).
+  By default each node gets its own SingleThreadedExecutor spun by its own thread (``NodeSpinner``
+  "threads"); "single" spins all of them in one SingleThreadedExecutor on the main thread.  Why
+  one per node: each node keeps single-threaded callbacks exactly as in its own process on the
+  vehicle, the controller's tick never waits in a queue behind another node's callbacks, and
+  each executor waits on a small wait set (rclpy rebuilds it every spin), which costs less CPU;
+  the GIL still runs one callback at a time, so nothing in a node needs locking it did not need
+  before.  ``./run bench --only nodes`` measures both (README "Node benchmark": lower p99
+  tick-to-frame latency and less CPU with one executor per node).
 * ``socketcan:<channel>``: the three nodes as separate OS processes on a real SocketCAN channel
   (vcan0 in tests), as on the vehicle; only the player, recorder and bus log run in this process.
 
@@ -63,7 +66,7 @@ class DemoOptions:
     seed: int = 0  # plant_sim noise seed (-1: random)
     plant_params: dict[str, object] = field(default_factory=dict)
     config: Path = DEFAULT_CONFIG
-    executor: str = "single"  # see NodeSpinner
+    executor: str = "threads"  # see NodeSpinner
     startup_timeout_s: float = 20.0
     progress: Callable[[str], None] = lambda line: print(line, file=sys.stderr, flush=True)
 
@@ -218,8 +221,12 @@ class NodeSpinner:
             self.spin_once(0.02)
 
     def remove(self, node) -> None:
+        """Stop spinning ``node`` (no-op for a node that was never added)."""
         if self._single is not None:
-            self._single.remove_node(node)
+            if node in self._single.get_nodes():
+                self._single.remove_node(node)
+            return
+        if node not in self._threads:
             return
         executor, thread, stop = self._threads.pop(node)
         stop.set()
