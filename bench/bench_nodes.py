@@ -85,7 +85,7 @@ def _percentiles(x, unit_scale=1e3) -> dict[str, float]:
             "max": round(float(x.max()), 3)}
 
 
-def measure(duration_s: float, mode: str = "single") -> dict:
+def measure(duration_s: float, mode: str = "single", domain_id: int | None = None) -> dict:
     """Run the three nodes for duration_s (wall) and return the raw measurements."""
     from hydrodrive_ros.can.can_map import KIND_COMMAND, CanMap
     from hydrodrive_ros.demo.session import NodeSpinner, create_system_nodes, init_context, stop_system_nodes
@@ -104,7 +104,8 @@ def measure(duration_s: float, mode: str = "single") -> dict:
     frames = _FrameLog({fid for fid in can_map.frame_ids if can_map.kind_of(fid) == KIND_COMMAND})
     log_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
     notifier = can.Notifier(log_bus, [frames], timeout=0.01)
-    context = init_context(["--ros-args", "--params-file", str(DEFAULT_CONFIG), "--params-file", fh.name])
+    context = init_context(["--ros-args", "--params-file", str(DEFAULT_CONFIG), "--params-file", fh.name],
+                           domain_id=domain_id)
     spinner = NodeSpinner(context, mode)
     nodes: dict = {}
     ticks: list[float] = []
