@@ -7,8 +7,8 @@ exists (on the host, or inside the QEMU VM of ``vcan_vm.py``), never at import t
   per source state (cached under ``.cache/vcan-install/<hash>-<pid>/``): the nodes run from
   ``install/hydrodrive_ros/lib/hydrodrive_ros/<exe>``, importing the installed copy.
 * ``NodeProcess``: one executable: start, SIGTERM/SIGINT/SIGKILL, SIGSTOP/SIGCONT, exit time.
-* ``BusRecorder``: a python-can socketcan listener on vcan0 that keeps every frame (kernel
-  timestamps) and writes each scenario's ``candump -L`` log with the CAN core's CandumpWriter.
+* ``BusRecorder``: a SocketCAN listener on vcan0 that keeps every frame (kernel timestamps);
+  a failed scenario's frames are written as a ``candump -L`` log with the CAN core's writer.
   It rides over ENETDOWN (``ip link set vcan0 down``), unlike ``can.Notifier``.
 * ``Observer``: a small rclpy node in the test process: publishes setpoints, records pump
   commands, wheel state, true/measured/engine speed, /diagnostics and bus health, sets
@@ -43,8 +43,8 @@ import numpy as np
 import vcan_vm
 import yaml
 
+from hydrodrive_ros.can import candump
 from hydrodrive_ros.can.can_map import CanMap, CommandFrame, EncoderFrame, EngineSpeed, FrameDropped
-from hydrodrive_ros.can.candump import CandumpWriter
 from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_system
 
 REPO = Path(__file__).resolve().parents[2]
@@ -261,55 +261,68 @@ class Frame:
     t: float  # kernel receive timestamp, s (CLOCK_REALTIME)
     id: int
     data: bytes
+    extended: bool = True
 
 
 class BusRecorder:
-    """Keeps every frame seen on ``channel`` (kernel timestamps) and writes candump logs.
+    """Keeps every frame seen on ``channel`` with its kernel receive timestamp.
 
-    ``log_to(path)`` starts a new candump file (one per scenario). ENETDOWN (link down) is
-    counted in ``errors`` and the socket is used on (the kernel reports it once per socket).
+    A raw CAN socket with SO_TIMESTAMP (what python-can's socketcan does, without building a
+    Message per frame: this runs next to the nodes on the emulated guest's two CPUs).
+    ``write_candump`` writes a range as a ``candump -L`` log with the CAN core's writer.
+    ENETDOWN after ``ip link set vcan0 down`` is counted in ``errors`` and the socket used on
+    (the kernel reports it once per socket), unlike ``can.Notifier``, whose thread would end.
     """
+
+    _TIMESTAMP_SIZE = struct.calcsize("@ll")
 
     def __init__(self, channel: str = CHANNEL) -> None:
         self.channel = channel
-        self.bus = can.Bus(interface="socketcan", channel=channel, receive_own_messages=False)
+        self.sock = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)  # floods: capped by rmem_max
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_TIMESTAMP, 1)
+        self.sock.bind((channel,))
+        self.sock.settimeout(0.05)
         self.frames: list[Frame] = []
         self.errors: list[tuple[float, str]] = []
-        self._writer: CandumpWriter | None = None
-        self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True, name="bus-recorder")
         self._thread.start()
 
     def _run(self) -> None:
+        ancillary = socket.CMSG_SPACE(self._TIMESTAMP_SIZE)
         while not self._stop.is_set():
             try:
-                msg = self.bus.recv(0.05)
-            except (can.CanError, OSError) as exc:
+                raw, anc, _, _ = self.sock.recvmsg(16, ancillary)
+            except TimeoutError:
+                continue
+            except OSError as exc:
                 self.errors.append((time.time(), str(exc)))
                 self._stop.wait(0.01)
                 continue
-            if msg is None or msg.is_error_frame:
+            can_id, dlc, data = struct.unpack(Injector.FMT, raw)
+            if can_id & socket.CAN_ERR_FLAG:
                 continue
-            self.frames.append(Frame(msg.timestamp, msg.arbitration_id, bytes(msg.data)))
-            with self._lock:
-                if self._writer is not None:
-                    self._writer.on_message_received(msg)
-
-    def log_to(self, path: Path | None) -> None:
-        with self._lock:
-            if self._writer is not None:
-                self._writer.stop()
-            self._writer = CandumpWriter(path, channel=self.channel) if path is not None else None
+            t = time.time()
+            for level, kind, value in anc:
+                if level == socket.SOL_SOCKET and kind == socket.SO_TIMESTAMP:
+                    sec, usec = struct.unpack("@ll", value[: self._TIMESTAMP_SIZE])
+                    t = sec + usec * 1e-6
+            self.frames.append(Frame(t, can_id & socket.CAN_EFF_MASK, data[:dlc], bool(can_id & socket.CAN_EFF_FLAG)))
 
     def since(self, t0: float, t1: float = math.inf) -> list[Frame]:
         return [f for f in list(self.frames) if t0 <= f.t < t1]
 
+    def write_candump(self, path: Path, t0: float, t1: float = math.inf) -> int:
+        """The frames of [t0, t1) as a ``candump -L`` log (hydrodrive_ros.can.candump.write)."""
+        messages = (can.Message(timestamp=f.t, arbitration_id=f.id, data=f.data, is_extended_id=f.extended,
+                                channel=self.channel) for f in self.since(t0, t1))
+        return candump.write(path, messages, channel=self.channel)
+
     def close(self) -> None:
         self._stop.set()
         self._thread.join(timeout=2.0)
-        self.log_to(None)
-        self.bus.shutdown()
+        self.sock.close()
 
 
 class Injector:
@@ -463,8 +476,10 @@ class Observer:
         sub(DiagnosticArray, topics.WHEEL_STATE, lambda m: self._add("wheel_state", m, self._wheels(m)),
             topics.STATE_QOS)
         sub(JointState, topics.TRUE_SPEED, self._on_true, OBSERVE_QOS)
-        sub(JointState, topics.MEASURED_SPEED,
-            lambda m: self._add("measured_speed", m, dict(zip(m.name, m.velocity, strict=False))), OBSERVE_QOS)
+        self._measured_args = (JointState, topics.MEASURED_SPEED,
+                               lambda m: self._add("measured_speed", m, dict(zip(m.name, m.velocity, strict=False))),
+                               OBSERVE_QOS)
+        self._measured_sub = None
         sub(JointState, topics.ENGINE_SPEED,
             lambda m: self._add("engine_speed", m, dict(zip(m.name, m.velocity, strict=False))), OBSERVE_QOS)
         sub(DiagnosticArray, topics.DIAGNOSTICS,
@@ -474,6 +489,7 @@ class Observer:
         self.setpoint_pub = node.create_publisher(JointState, topics.SETPOINT, topics.COMMANDS_QOS)
         self.wheel_pubs = {w: node.create_publisher(Float64, topics.wheel_setpoint(w), topics.COMMANDS_QOS)
                            for w in self.names}
+        self.where = ""  # appended to timeout messages: where the scenario keeps its logs
         self.setpoint: np.ndarray | None = None  # published at 20 Hz while not None
         self.setpoints_sent = 0
         self.last_setpoint_t = 0.0  # wall time of the last setpoint message
@@ -517,6 +533,15 @@ class Observer:
                 out[wheel] = {kv.key: kv.value for kv in status.values}
         return out if set(out) == set(self.names) else None
 
+    def watch_measured(self, on: bool) -> None:
+        """Record the bridge's measured speeds (up to 200 messages/s: only while a test needs them)."""
+        if on and self._measured_sub is None:
+            self._measured_sub = self.node.create_subscription(*self._measured_args)
+        elif not on and self._measured_sub is not None:
+            self.node.destroy_subscription(self._measured_sub)
+            self._measured_sub = None
+        self.executor.wake()
+
     def since(self, key: str, t0: float, t1: float = math.inf, by: str = "t") -> list[Record]:
         return [r for r in list(self.records[key]) if t0 <= getattr(r, by) < t1]
 
@@ -528,7 +553,7 @@ class Observer:
             if value:
                 return value
             if time.monotonic() > end:
-                raise ScenarioError(f"timed out after {timeout:.1f} s waiting for {what}")
+                raise ScenarioError(f"timed out after {timeout:.1f} s waiting for {what} {self.where}")
             time.sleep(poll)
 
     # -- setpoints ---------------------------------------------------------------------------
@@ -655,6 +680,20 @@ class System:
                               env, run_dir / f"{name}.log")
             for name in EXECUTABLES}
 
+    def cpu_times(self) -> dict[str, tuple[int, float]]:
+        """(pid, CPU seconds user + system) of each node process and of this test process."""
+        out = {}
+        tick = os.sysconf("SC_CLK_TCK")
+        for name, p in self.procs.items():
+            try:
+                fields = Path(f"/proc/{p.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+                out[name] = (p.proc.pid, (int(fields[11]) + int(fields[12])) / tick)
+            except (AttributeError, OSError, IndexError, ValueError):
+                out[name] = (0, 0.0)
+        t = os.times()
+        out["test process"] = (os.getpid(), t.user + t.system)
+        return out
+
     def param(self, node: str, name: str) -> Any:
         """A parameter value of config/hydrodrive.yaml (node section, then the shared one)."""
         own = self.yaml.get(node, {}).get("ros__parameters", {})
@@ -720,8 +759,8 @@ class Scenario:
         self.t0 = time.time()
         self.notes: list[str] = []
         work.mkdir(parents=True, exist_ok=True)
-        self.bus_log = work / "bus.log"
-        system.recorder.log_to(self.bus_log)
+        self.cpu0 = system.cpu_times()
+        system.observer.where = self.where()
 
     def note(self, text: str) -> None:
         """A measured number for the report (printed; kept with the artifacts)."""
@@ -729,21 +768,29 @@ class Scenario:
         print(f"[{self.name}] {text}", flush=True)
 
     def where(self) -> str:
-        return f"(candump log, node logs and notes of this run kept in {self.keep})"
+        return f"(candump log bus.log, node logs, topics and notes of this run kept in {self.keep})"
 
     def check(self, problems: Sequence[str]) -> None:
         """Fail with every problem found (and the numbers noted so far) at once."""
         if problems:
             raise AssertionError("\n".join(problems) + "\nmeasured: " + "; ".join(self.notes) + "\n" + self.where())
 
+    def cpu_note(self) -> None:
+        """CPU seconds each process used during the scenario (the guest has two emulated CPUs)."""
+        wall = time.time() - self.t0
+        now = self.system.cpu_times()
+        used = {k: cpu - (self.cpu0[k][1] if self.cpu0.get(k, (None,))[0] == pid else 0.0)
+                for k, (pid, cpu) in now.items()}
+        self.note(f"CPU over {wall:.0f} s wall: " + ", ".join(f"{k} {v:.0f} s ({100 * v / wall:.0f} %)"
+                                                              for k, v in used.items()))
+
     def finish(self, failed: bool) -> None:
-        self.system.recorder.log_to(None)
-        (self.work / "notes.txt").write_text("\n".join(self.notes) + "\n")
+        self.cpu_note()
         if failed:
             shutil.rmtree(self.keep, ignore_errors=True)
             self.keep.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(self.bus_log, self.keep / "bus.log")
-            shutil.copy2(self.work / "notes.txt", self.keep / "notes.txt")
+            n = self.system.recorder.write_candump(self.keep / "bus.log", self.t0)
+            (self.keep / "notes.txt").write_text("\n".join(self.notes) + f"\n{n} frames in bus.log\n")
             for proc in self.system.procs.values():
                 if proc.log.exists():
                     shutil.copy2(proc.log, self.keep / proc.log.name)

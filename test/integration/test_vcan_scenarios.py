@@ -21,7 +21,7 @@ from system import Record, Scenario, System, SystemOptions, ip_link, scaled, sta
 
 from hydrodrive_ros import metrics
 from hydrodrive_ros.commands.simulate import summarize
-from hydrodrive_ros.demo.recorder import NEUTRAL, DemoRecorder
+from hydrodrive_ros.demo.recorder import NEUTRAL, DemoRecorder, Tick
 from hydrodrive_ros.demo.setpoint_player import SetpointSchedule
 from hydrodrive_ros.switching import Mode
 
@@ -34,6 +34,7 @@ STARTUP_S = 60.0  # harness wait for the processes to come up (scaled)
 # Controller tick -> command frame on the bus (DDS + bridge), which "0.3 s plus one cycle" does not
 # cover; each check also asserts the controller's neutral tick itself against the bare deadline.
 FORWARDING_S = 0.05
+PLAYER_HZ = 20.0  # setpoint messages per second in the closed-loop scenario (CPU of the emulated guest)
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +60,7 @@ def scenario(system: System, request: pytest.FixtureRequest, tmp_path) -> Iterat
     scen.note(f"loop live {time.monotonic() - t0:.1f} s after the scenario start"
               + (f" (started {', '.join(started)})" if started else ""))
     if system.install.build_s:
-        scen.note(f"colcon build took {system.install.build_s:.1f} s")
+        scen.note(f"package build (setup.py install, byte-compiled) took {system.install.build_s:.1f} s")
     try:
         yield scen
     finally:
@@ -109,17 +110,14 @@ def reversal_problems(name: str, result, schedule: SetpointSchedule) -> list[str
 
 def test_closed_loop_ramp_step(system: System, scenario: Scenario):
     from hydrodrive_ros.demo.session import DemoOptions, reference_simulation  # matplotlib: not at collection
-    from hydrodrive_ros.nodes.recorder import RecorderNode
+    from hydrodrive_ros.nodes.recorder import parse_mode
     from hydrodrive_ros.nodes.setpoint_player import SetpointPlayerNode
 
     obs = system.observer
     schedule = SetpointSchedule.from_profile("paper_ramp_step", system.sample_time, system.names)
-    recorder = DemoRecorder(schedule)
-    obs.setpoint = None  # the player publishes from now on (50 Hz, wall clock)
-    player = SetpointPlayerNode(schedule, use_sim_time=False, context=obs.context)
-    rec_node = RecorderNode(recorder, lambda: player.start_s, context=obs.context)
+    obs.setpoint = None  # the player publishes from now on (wall clock)
+    player = SetpointPlayerNode(schedule, use_sim_time=False, rate_hz=PLAYER_HZ, context=obs.context)
     obs.add_node(player)
-    obs.add_node(rec_node)
     try:
         obs.wait_for("the profile to play to its end",
                      lambda: system.check_alive() or (player.start_s is not None
@@ -127,8 +125,16 @@ def test_closed_loop_ramp_step(system: System, scenario: Scenario):
                      schedule.duration_s + scaled(30), poll=0.2)
     finally:
         obs.remove_node(player)
-        obs.remove_node(rec_node)
         obs.setpoint = np.zeros(system.n)
+    # The demo's recorder aligns ticks and true speeds per tick, times relative to the player's start.
+    recorder = DemoRecorder(schedule)
+    for rec in obs.since("wheel_state", player.start_s - 1.0, by="stamp"):
+        recorder.add_tick(Tick(t=rec.stamp - player.start_s, u=wheel_values(rec, system.names, "u"),
+                               mode=np.array([parse_mode(m) for m in wheel_modes(rec, system.names)], dtype=float),
+                               beta=wheel_values(rec, system.names, "beta"),
+                               speed=wheel_values(rec, system.names, "speed_estimate")))
+    for rec in obs.since("true_speed", player.start_s - 1.0, by="stamp"):
+        recorder.add_true_speed(rec.stamp - player.start_s, rec.value[0])
     result = recorder.result()
     rows = summarize(result, list(schedule.names))
     # The core closed loop of the same profile: same engine speed, plant_sim's internal step as
@@ -493,6 +499,7 @@ def test_bus_abuse(system: System, scenario: Scenario):
     obs = system.observer
     rng = np.random.default_rng(4)
     problems: list[str] = []
+    obs.watch_measured(True)
     t_start = cruise(system)
     period = float(system.param("can_bridge", "diagnostics_period"))
 
@@ -561,6 +568,7 @@ def test_bus_abuse(system: System, scenario: Scenario):
         problems.append(f"measured wheel speed {max(measured):.2f} m/s, the plant never exceeded {top:.2f} m/s")
     if len(engine) < 10 * (time.time() - t0):
         problems.append(f"only {len(engine)} engine speeds published in {time.time() - t0:.0f} s of abuse")
+    obs.watch_measured(False)
 
     # -- control within bounds afterwards
     t_after = time.time()
