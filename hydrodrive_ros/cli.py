@@ -1,7 +1,8 @@
 """``hydrodrive``: the package's command-line tool (``./run <subcommand>`` forwards here).
 
 Each subcommand is a module in ``hydrodrive_ros.commands`` with ``HELP`` (one line),
-``add_arguments(parser)`` and ``run(args) -> int``; they are discovered, not listed here.
+``add_arguments(parser)`` and ``run(args) -> int``; they are discovered, not listed here, and
+only the one being run is imported (``--help`` imports them all to list them).
 Errors the user can fix (bad file, bad parameter) print one line and exit 2, no traceback.
 """
 
@@ -13,26 +14,33 @@ import pkgutil
 import sys
 
 from hydrodrive_ros import commands
+from hydrodrive_ros.errors import UserError
 from hydrodrive_ros.parameters import ParameterError
 
-
-class UserError(Exception):
-    """A problem with the user's input, reported as one line without a traceback."""
+__all__ = ["UserError", "build_parser", "main"]
 
 
-def build_parser() -> argparse.ArgumentParser:
+def command_names() -> list[str]:
+    """Subcommand names as typed (module ``foo_bar`` is ``foo-bar``)."""
+    return sorted(info.name.replace("_", "-") for info in pkgutil.iter_modules(commands.__path__))
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser; with ``only``, just that subcommand's module is imported."""
     parser = argparse.ArgumentParser(prog="hydrodrive", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="SUBCOMMAND", required=True)
-    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
-        module = importlib.import_module(f"{commands.__name__}.{info.name}")
-        command = sub.add_parser(info.name.replace("_", "-"), help=module.HELP, description=module.HELP)
+    for name in [only] if only else command_names():
+        module = importlib.import_module(f"{commands.__name__}.{name.replace('-', '_')}")
+        command = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(command)
         command.set_defaults(handler=module.run)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    only = argv[0] if argv and argv[0] in command_names() else None
+    args = build_parser(only).parse_args(argv)
     try:
         return int(args.handler(args) or 0)
     except (UserError, ParameterError) as exc:
@@ -44,8 +52,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    # Run the imported module's main: under ``python -m`` this file is ``__main__``, and its UserError
-    # would be a different class from the ``hydrodrive_ros.cli.UserError`` the subcommands raise.
-    from hydrodrive_ros.cli import main as _main
-
-    sys.exit(_main())
+    sys.exit(main())

@@ -14,7 +14,7 @@ from hydrodrive_ros.analysis.bode import bode
 from hydrodrive_ros.analysis.comparison import compare
 from hydrodrive_ros.analysis.describing_function import describing_function
 from hydrodrive_ros.analysis.margin import margin_search
-from hydrodrive_ros.cli import UserError
+from hydrodrive_ros.errors import UserError
 from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_system
 
 HELP = "reproduce the paper's analysis: describing function, margin gain, Bode diagram, controller comparison"

@@ -5,12 +5,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hydrodrive_ros.cli import UserError
 from hydrodrive_ros.data import effects
 from hydrodrive_ros.data.discrepancy import DiscrepancySettings, run_discrepancy
 from hydrodrive_ros.data.logs import load_log
 from hydrodrive_ros.data.progress import Progress
 from hydrodrive_ros.data.report import write_discrepancy
+from hydrodrive_ros.errors import UserError
 from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_system, read_yaml
 
 HELP = "compare a model with a log, name the missing effects, refit and report (report.json, model.yaml, plots)"

@@ -9,9 +9,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hydrodrive_ros.cli import UserError
 from hydrodrive_ros.commands.demo import parse_plant_params
 from hydrodrive_ros.data.experiment import ExperimentSettings, excitation, excitation_for, write_experiment
+from hydrodrive_ros.errors import UserError
 from hydrodrive_ros.parameters import DEFAULT_CONFIG, PlantEffects, load_system
 
 HELP = "write the paper's open-loop identification excitation (triangles, steps, several engine speeds) as CSV"

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hydrodrive_ros.cli import UserError
+from hydrodrive_ros.errors import UserError
 
 REQUIRED = ("t", "u", "engine_rpm", "y")
 OPTIONAL = ("v_ref",)
