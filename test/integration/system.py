@@ -274,13 +274,14 @@ class BusRecorder:
     (the kernel reports it once per socket), unlike ``can.Notifier``, whose thread would end.
     """
 
-    _TIMESTAMP_SIZE = struct.calcsize("@ll")
+    SO_TIMESTAMPNS = 35  # linux/socket.h (not in Python's socket module); python-can uses it too
+    _TIMESTAMP_SIZE = struct.calcsize("@ll")  # struct timespec
 
     def __init__(self, channel: str = CHANNEL) -> None:
         self.channel = channel
         self.sock = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)  # floods: capped by rmem_max
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_TIMESTAMP, 1)
+        self.sock.setsockopt(socket.SOL_SOCKET, self.SO_TIMESTAMPNS, 1)
         self.sock.bind((channel,))
         self.sock.settimeout(0.05)
         self.frames: list[Frame] = []
@@ -305,9 +306,9 @@ class BusRecorder:
                 continue
             t = time.time()
             for level, kind, value in anc:
-                if level == socket.SOL_SOCKET and kind == socket.SO_TIMESTAMP:
-                    sec, usec = struct.unpack("@ll", value[: self._TIMESTAMP_SIZE])
-                    t = sec + usec * 1e-6
+                if level == socket.SOL_SOCKET and kind == self.SO_TIMESTAMPNS:
+                    sec, nsec = struct.unpack("@ll", value[: self._TIMESTAMP_SIZE])
+                    t = sec + nsec * 1e-9
             self.frames.append(Frame(t, can_id & socket.CAN_EFF_MASK, data[:dlc], bool(can_id & socket.CAN_EFF_FLAG)))
 
     def since(self, t0: float, t1: float = math.inf) -> list[Frame]:
