@@ -696,7 +696,11 @@ class System:
         return out
 
     def param(self, node: str, name: str) -> Any:
-        """A parameter value of config/hydrodrive.yaml (node section, then the shared one)."""
+        """A node's parameter as it runs: the test's override, else config/hydrodrive.yaml (node, then shared)."""
+        override = {"plant_sim": self.opts.plant, "can_bridge": self.opts.bridge,
+                    "controller": self.opts.controller}.get(node, {})
+        if name in override:
+            return override[name]
         own = self.yaml.get(node, {}).get("ros__parameters", {})
         return own[name] if name in own else self.yaml["/**"]["ros__parameters"][name]
 

@@ -17,6 +17,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
+import vcan_vm
 from system import Record, Scenario, System, SystemOptions, ip_link, scaled, statuses, wheel_modes, wheel_values
 
 from hydrodrive_ros import metrics
@@ -37,9 +38,21 @@ FORWARDING_S = 0.05
 PLAYER_HZ = 20.0  # setpoint messages per second in the closed-loop scenario (CPU of the emulated guest)
 
 
+# In the emulated VM (Python 5-10x slower, two CPUs for three nodes and the test) the default
+# frame rates (plant step 0.01 s, encoder 50 Hz, EEC1 20 Hz) starve every process: the controller
+# then sees encoder data older than 0.3 s and goes neutral (measured: 2 CPUs saturated, 16 % of
+# the ticks lost). There plant_sim runs at a quarter of the frame load; the reference simulation
+# uses the same internal step. On a host with vcan0 the defaults of config/hydrodrive.yaml run.
+VM_PLANT = {"internal_step": 0.025, "encoder_rate": 20.0, "eec1_rate": 10.0}
+
+
+def plant_overrides() -> dict[str, float]:
+    return dict(VM_PLANT) if vcan_vm.in_vm() else {}
+
+
 @pytest.fixture(scope="module")
 def system(tmp_path_factory) -> Iterator[System]:
-    sys_ = System(SystemOptions(domain_id=DOMAIN_ID, engine_rpm=ENGINE_RPM),
+    sys_ = System(SystemOptions(domain_id=DOMAIN_ID, engine_rpm=ENGINE_RPM, plant=plant_overrides()),
                   tmp_path_factory.mktemp("vcan-system"))
     try:
         sys_.ensure_running()
@@ -59,6 +72,8 @@ def scenario(system: System, request: pytest.FixtureRequest, tmp_path) -> Iterat
     system.wait_live(scaled(STARTUP_S))
     scen.note(f"loop live {time.monotonic() - t0:.1f} s after the scenario start"
               + (f" (started {', '.join(started)})" if started else ""))
+    if plant_overrides():
+        scen.note(f"plant_sim in the VM: {plant_overrides()}")
     if system.install.build_s:
         scen.note(f"package build (setup.py install, byte-compiled) took {system.install.build_s:.1f} s")
     try:
@@ -139,7 +154,8 @@ def test_closed_loop_ramp_step(system: System, scenario: Scenario):
     rows = summarize(result, list(schedule.names))
     # The core closed loop of the same profile: same engine speed, plant_sim's internal step as
     # substeps, the setpoint after the controller's guard (the demo's reference simulation).
-    core = reference_simulation(DemoOptions(engine_rpm=ENGINE_RPM), system.config, schedule)
+    core = reference_simulation(DemoOptions(engine_rpm=ENGINE_RPM, plant_params=plant_overrides()),
+                                system.config, schedule)
     iae = metrics.iae(result.r, result.v, result.dt)
     core_iae = metrics.iae(schedule.values, core.v, core.dt)  # both against the published profile
     core_rows = summarize(core, list(schedule.names))
