@@ -70,8 +70,8 @@ plant_sim:
     eec1_rate: 20.0               # Hz
     command_timeout: 0.3          # s, pump ECU goes neutral without valid commands
     max_counter_jump: 3           # largest alive-counter step accepted (1 = no lost frame)
-    engine_rpm: 745.0             # rpm, constant engine speed ...
-    engine_profile: [0.0, 745.0]  # ... or [t0, rpm0, t1, rpm1, ...] (s, rpm), linear, held after the end
+    engine_rpm: 745.0             # rpm, constant engine speed, unless engine_profile is given:
+    # engine_profile: [0.0, 745.0, 60.0, 1500.0]  # [t0, rpm0, t1, rpm1, ...] (s, rpm), linear, held after
     engine_speed_mode: ok         # ok | error | not_available | silent (fault injection)
     encoder_mode: ok              # ok | silent | frozen (fault injection)
     noise: true                   # eq. 3 noise

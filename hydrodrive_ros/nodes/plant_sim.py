@@ -48,6 +48,9 @@ TRUE_SPEED = topics.TRUE_SPEED
 CLOCK_TOPIC = "/clock"
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 MAX_LAG = 0.25  # s of wall time behind schedule after which the simulation slips instead of catching up
+# On its own /clock the plant is the master of time: after a stall it slips (sim time runs slower)
+# instead of bursting ahead, so the other nodes never see the clock jump past data they could not read.
+MAX_LAG_STEPS_SIM_TIME = 2
 
 SPECS = [
     Spec("interface", "socketcan", "python-can interface", choices=INTERFACES, read_only=True),
@@ -207,6 +210,7 @@ class PlantSimNode(Node):
     def _run(self) -> None:
         """Pace ``step_once`` to wall time (scaled); slip rather than burst when far behind."""
         period = self.sim.dt / self.p["time_scale"]
+        max_lag = MAX_LAG_STEPS_SIM_TIME * period if self.pub_clock else MAX_LAG
         start = time.monotonic()
         base_steps = self.sim.steps
         rtf_mark = (start, self.sim.t)
@@ -217,7 +221,7 @@ class PlantSimNode(Node):
                 self._stop.wait(due - now)
                 if self._stop.is_set():
                     break
-            elif now - due > MAX_LAG:
+            elif now - due > max_lag:
                 self.overruns += 1
                 start, base_steps = now, self.sim.steps
             try:

@@ -215,3 +215,13 @@ def test_main_exits_0_on_sigterm():
         assert "Traceback" not in proc.stderr.read()
     finally:
         proc.kill()
+
+
+def test_engine_rpm_parameter_is_not_shadowed_by_the_yaml_profile():
+    """config/hydrodrive.yaml must not set engine_profile: it would override engine_rpm silently."""
+    import yaml
+
+    from hydrodrive_ros.parameters import DEFAULT_CONFIG
+
+    plant = yaml.safe_load(DEFAULT_CONFIG.read_text())["plant_sim"]["ros__parameters"]
+    assert "engine_profile" not in plant
