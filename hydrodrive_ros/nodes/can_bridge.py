@@ -29,7 +29,6 @@ import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -41,7 +40,7 @@ from hydrodrive_ros.can.pulse_counter import PulseCounter
 from hydrodrive_ros.can.pump_link import CommandSender
 from hydrodrive_ros.nodes import topics
 from hydrodrive_ros.nodes.node_parameters import Spec, check_changes, declare, declare_can_map, declare_system
-from hydrodrive_ros.parameters import ParameterError
+from hydrodrive_ros.nodes.runner import run_node
 
 INTERFACES = tuple(sorted(can.interfaces.VALID_INTERFACES))
 SPECS = [
@@ -357,25 +356,8 @@ def _text(value: object) -> str:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Console entry ``can_bridge``: spin until SIGINT/SIGTERM, send neutral, exit 0."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = CanBridgeNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except ParameterError as exc:
-        print(f"can_bridge: error: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.close()  # neutral frames out before anything else
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Console entry ``can_bridge``: run until SIGINT/SIGTERM, send neutral frames, exit 0."""
+    return run_node("can_bridge", CanBridgeNode, args)
 
 
 if __name__ == "__main__":

@@ -14,22 +14,16 @@ publishes PUMP_COMMAND (effort[i] = u, header stamp = the tick time), WHEEL_STAT
 from __future__ import annotations
 
 import math
-import signal
 import sys
-import threading
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.duration import Duration
-from rclpy.exceptions import ParameterException
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -46,6 +40,7 @@ from hydrodrive_ros.control_loop import (
 )
 from hydrodrive_ros.input_health import data_time
 from hydrodrive_ros.nodes import topics
+from hydrodrive_ros.nodes.runner import run_node
 from hydrodrive_ros.parameters import DEFAULT_CONFIG, ParameterError, SystemConfig, load_system
 
 _TYPES = {"double": ParameterType.PARAMETER_DOUBLE, "string": ParameterType.PARAMETER_STRING,
@@ -270,38 +265,9 @@ class ControllerNode(Node):
         super().destroy_node()
 
 
-def _install_stop_handlers(stop: threading.Event) -> None:
-    def handler(signum, _frame):
-        stop.set()
-
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, handler)
-
-
 def main(args: list[str] | None = None) -> int:
-    """Run the node until SIGINT/SIGTERM; exit 0, or 2 with one line on a bad parameter."""
-    stop = threading.Event()
-    _install_stop_handlers(stop)
-    # Our own handlers: rclpy's would shut the context down before neutral can be published.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        try:
-            node = ControllerNode()
-        except (ParameterError, ParameterException) as exc:
-            print(f"controller: error: {exc}", file=sys.stderr)
-            return 2
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        try:
-            while not stop.is_set() and rclpy.ok():
-                executor.spin_once(timeout_sec=0.05)
-        finally:
-            node.stop("signal" if stop.is_set() else "shutdown")
-            executor.remove_node(node)
-            node.destroy_node()
-    finally:
-        rclpy.try_shutdown()
-    return 0
+    """Console entry ``controller``: run until SIGINT/SIGTERM (neutral published first), exit 0."""
+    return run_node("controller", ControllerNode, args)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,6 @@ from typing import Any
 import can
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -41,6 +40,7 @@ from hydrodrive_ros.can.tractor import ENCODER_MODES, ENGINE_MODES, MAX_RPM, Eng
 from hydrodrive_ros.nodes import topics
 from hydrodrive_ros.nodes.can_bridge import INTERFACES
 from hydrodrive_ros.nodes.node_parameters import Spec, check_changes, declare, declare_can_map, declare_system
+from hydrodrive_ros.nodes.runner import run_node
 from hydrodrive_ros.parameters import ParameterError, PlantEffects
 from hydrodrive_ros.plant import Plant
 
@@ -284,23 +284,7 @@ class PlantSimNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Console entry ``plant_sim``: simulate until SIGINT/SIGTERM, exit 0."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PlantSimNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except ParameterError as exc:
-        print(f"plant_sim: error: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node("plant_sim", PlantSimNode, args)
 
 
 if __name__ == "__main__":

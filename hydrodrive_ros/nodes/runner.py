@@ -1,0 +1,56 @@
+"""``main()`` of every node: spin one node until SIGINT/SIGTERM, then shut it down safely.
+
+The process installs its own SIGINT/SIGTERM handlers instead of rclpy's: rclpy's would shut
+the context down first, and the controller must still publish its neutral command (and the
+bridge send its neutral frames) after the signal. ``destroy_node`` of each node does that.
+A bad parameter stops the process at start with one line naming it and exit code 2.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from collections.abc import Callable
+
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from hydrodrive_ros.parameters import ParameterError
+
+SPIN_PERIOD_S = 0.05  # how often the spin loop looks at the stop flag
+
+
+def _stop_on_signals(stop: threading.Event) -> None:
+    def handler(signum, _frame) -> None:
+        stop.set()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, handler)
+
+
+def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Build the node with ``factory`` and spin it; 0 after a signal, 2 on a bad parameter."""
+    stop = threading.Event()
+    _stop_on_signals(stop)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        try:
+            node = factory()
+        except (ParameterError, ParameterException) as exc:
+            print(f"{name}: error: {exc}", file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            while not stop.is_set() and rclpy.ok():
+                executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+        finally:
+            executor.remove_node(node)
+            node.destroy_node()  # neutral out first: see each node's destroy_node
+    finally:
+        rclpy.try_shutdown()
+    return 0
