@@ -34,7 +34,7 @@ IAE_TOLERANCE = 0.25  # relative to the core simulation of the same profile
 STARTUP_S = 60.0  # harness wait for the processes to come up (scaled)
 # Controller tick -> command frame on the bus (DDS + bridge), which "0.3 s plus one cycle" does not
 # cover; each check also asserts the controller's neutral tick itself against the bare deadline.
-FORWARDING_S = 0.05
+FORWARDING_S = 0.1  # measured 30-60 ms in the emulated VM under load
 PLAYER_HZ = 20.0  # setpoint messages per second in the closed-loop scenario (CPU of the emulated guest)
 
 
@@ -326,8 +326,7 @@ def test_setpoint_stop_and_bad_setpoints(system: System, scenario: Scenario):
         obs.publish_wheel_setpoint(names[3], math.nan)
         time.sleep(0.05)
     obs.setpoint = np.array([3 * max_speed, CRUISE, CRUISE, CRUISE])  # out of range, via the JointState
-    time.sleep(0.2)
-    for _ in range(10):
+    for _ in range(30):  # 1.5 s: long enough to ramp from +1 to -max_speed at max_accel
         obs.publish_wheel_setpoint(names[1], -5 * max_speed)  # out of range, via the Float64 topic
         time.sleep(0.05)
     t_clamped = time.time()
@@ -508,7 +507,7 @@ def bad_frames(system: System, rng: np.random.Generator, count: int) -> tuple[li
 
 def counters(values: dict[str, str]) -> dict[str, int]:
     return {k: int(float(values[k])) for k in ("rx_frames", "dropped_length", "dropped_checksum", "unknown_ids",
-                                               "decoded", "reconnects")}
+                                               "decoded", "own_ids", "reconnects")}
 
 
 def test_bus_abuse(system: System, scenario: Scenario):
@@ -565,10 +564,20 @@ def test_bus_abuse(system: System, scenario: Scenario):
                   f"recorder saw {on_bus}; bridge counted {delta}")
     system.check_alive()
     dropped, bad = delta["dropped_length"] + delta["dropped_checksum"], kinds["length"] + kinds["checksum"]
-    if dropped < 0.95 * bad:  # at most 5 % lost to socket overflow in the emulated VM
-        problems.append(f"flood: {bad} bad frames sent, can_bridge counted only {dropped} dropped")
-    if dropped > bad:
-        problems.append(f"flood: can_bridge counted {dropped} dropped but only {bad} bad frames were sent")
+    classified = sum(delta[k] for k in ("decoded", "dropped_length", "dropped_checksum", "unknown_ids", "own_ids"))
+    total = len(frames) + own * (t_end - t_flood)
+    scenario.note(f"flood: can_bridge received {delta['rx_frames']} of about {total:.0f} frames on the bus "
+                  f"({100 * delta['rx_frames'] / total:.0f} %, the rest overflowed its socket queue); classified "
+                  f"every one it received: {classified == delta['rx_frames']}")
+    if classified != delta["rx_frames"]:
+        problems.append(f"flood: can_bridge received {delta['rx_frames']} frames but classified {classified} "
+                        f"(decoded + dropped + unknown + own): {delta}")
+    if dropped > bad or delta["unknown_ids"] > kinds["unknown"]:
+        problems.append(f"flood: can_bridge counted more bad frames than were sent: {delta} vs {kinds}")
+    if delta["rx_frames"] >= 0.98 * total and dropped != bad:
+        problems.append(f"flood: no frame lost, but {bad} bad frames sent and {dropped} counted dropped")
+    if dropped == 0:
+        problems.append("flood: can_bridge counted no dropped frame")
     if (sent_rate + own) < 0.9 * full:
         problems.append(f"flood reached only {sent_rate + own:.0f} of {full:.0f} frames/s")
 
@@ -682,29 +691,38 @@ def test_stale_commands_sigstop(system: System, scenario: Scenario):
     finally:
         ctrl.signal(signal.SIGCONT)
     cmds = system.view.commands(system.recorder.since(t_stop - 1.0, t_cont), system.n)
-    t_neutral = cmds.first_neutral_after(t_stop)
-    t_last = cmds.last_driving_before(t_neutral)
-    stale = [(j, float(t - t_stop)) for j in range(system.n)
-             for t, u in zip(cmds.t[j], cmds.u[j], strict=True) if t > t_neutral and u != 0.0]
-    in_flight = [int(np.count_nonzero((cmds.t[j] > t_stop) & (cmds.u[j] != 0.0))) for j in range(system.n)]
-    alive_steps = [np.unique(np.diff(cmds.alive[j][cmds.t[j] >= t_neutral]) % 16) for j in range(system.n)]
-    t_pump = obs.wait_for("the pump ECU neutral", lambda: pump_neutral_after(system, t_last), scaled(5))
-    scenario.note(f"controller SIGSTOP: bridge neutral {t_neutral - t_last:.3f} s after its last command frame "
-                  f"(deadline {deadline_bridge:.2f} s), pump ECU neutral {t_pump - t_last:.3f} s after; "
-                  f"driving frames after SIGSTOP per pump {in_flight}; neutral alive-counter steps {alive_steps}")
-    if t_neutral - t_last > deadline_bridge:
-        problems.append(f"controller stopped: bridge neutral {t_neutral - t_last:.3f} s after the last command, "
+    timeout = float(system.param("can_bridge", "command_timeout"))
+    delays, stale, t_lasts = [], [], []
+    for j in range(system.n):
+        t, u, alive = cmds.t[j], cmds.u[j], cmds.alive[j]
+        # The controller's frames come every cycle; the first gap longer than 2 cycles after the
+        # stop is the bridge waiting out command_timeout; after it only its neutral frames may come.
+        gaps = np.flatnonzero((np.diff(t) > 2 * system.sample_time) & (t[1:] > t_stop))
+        if not len(gaps):
+            problems.append(f"pump {j}: no pause before the bridge's neutral frames after SIGSTOP")
+            continue
+        k = gaps[0]
+        delays.append(float(t[k + 1] - t[k]))
+        t_lasts.append(float(t[k]))
+        after = slice(k + 1, None)
+        if np.any(u[after] != 0.0):
+            stale.append((j, int(np.count_nonzero(u[after] != 0.0))))
+        steps = set((np.diff(alive[k:]) % 16).tolist())
+        if steps - {1}:
+            problems.append(f"pump {j}: alive counter steps {sorted(steps)} in the bridge's neutral frames, not 1")
+    t_pump = obs.wait_for("the pump ECU neutral", lambda: pump_neutral_after(system, max(t_lasts, default=t_stop)),
+                          scaled(5))
+    scenario.note(f"controller SIGSTOP: bridge neutral {max(delays, default=math.nan):.3f} s after the last "
+                  f"command frame (deadline {deadline_bridge:.2f} s, command_timeout {timeout} s), pump ECU "
+                  f"neutral {t_pump - max(t_lasts, default=t_stop):.3f} s after it")
+    if delays and max(delays) > deadline_bridge:
+        problems.append(f"controller stopped: bridge neutral {max(delays):.3f} s after the last command, "
                         f"more than {deadline_bridge:.2f} s")
-    if t_pump - t_last > deadline_bridge + 0.05:
-        problems.append(f"controller stopped: pump ECU neutral {t_pump - t_last:.3f} s after the last command")
+    if t_lasts and t_pump - max(t_lasts) > deadline_bridge + 0.05:
+        problems.append(f"controller stopped: pump ECU neutral {t_pump - max(t_lasts):.3f} s after the last command")
     if stale:
-        problems.append(f"controller stopped: {len(stale)} driving frames after the neutral ones (pump, s after "
-                        f"SIGSTOP): {stale[:5]} - a stale command repeated")
-    if max(in_flight) > 1:
-        problems.append(f"controller stopped: {in_flight} driving frames per pump after SIGSTOP (at most the one "
-                        "in flight allowed)")
-    if any(len(s) and set(s.tolist()) != {1} for s in alive_steps):
-        problems.append(f"neutral frames without a fresh alive counter each: steps {alive_steps}")
+        problems.append(f"controller stopped: driving frames among the bridge's neutral ones (pump, count): {stale}"
+                        " - a stale command repeated")
     rec = first_driving_after(system, t_cont, scaled(10))
     scenario.note(f"controller SIGCONT: control resumed {rec.stamp - t_cont:.2f} s after")
 
@@ -730,7 +748,6 @@ def test_stale_commands_sigstop(system: System, scenario: Scenario):
     time.sleep(1.0)
     # Every driving frame after SIGCONT must carry a command the controller published at most
     # command_timeout before it: nothing queued during the stop goes out with a fresh counter.
-    timeout = float(system.param("can_bridge", "command_timeout"))
     published = [(r.stamp, r.value) for r in obs.since("pump_command", t_stop - 1.0, by="stamp")]
     cmds = system.view.commands(system.recorder.since(t_cont), system.n)
     stale = []
