@@ -828,3 +828,25 @@ def ip_link(state: str) -> None:
     res = subprocess.run([ip, "link", "set", CHANNEL, state], capture_output=True, text=True, check=False)
     if res.returncode != 0:
         raise ScenarioError(f"ip link set {CHANNEL} {state} failed: {res.stderr.strip()}")
+
+
+def scenario_session(system: System, request, tmp_path: Path, startup_s: float):
+    """Body of a test's ``scenario`` fixture: restart what an earlier test left dead or paused,
+    wait for the loop, hand out the Scenario, keep its artifacts if the test failed."""
+    failed_before = request.session.testsfailed
+    scen = Scenario(system, request.node.name, tmp_path)
+    t0 = time.monotonic()
+    started = system.ensure_running()
+    system.observer.setpoint = np.zeros(system.n)
+    system.wait_live(startup_s)
+    scen.note(f"loop live {time.monotonic() - t0:.1f} s after the scenario start"
+              + (f" (started {', '.join(started)})" if started else ""))
+    if system.opts.plant:
+        scen.note(f"plant_sim overrides: {system.opts.plant}")
+    if system.install.build_s:
+        scen.note(f"package build (setup.py install, byte-compiled) took {system.install.build_s:.1f} s")
+    try:
+        yield scen
+    finally:
+        # pytest has reported the call phase by now: a failure increased testsfailed.
+        scen.finish(failed=request.session.testsfailed > failed_before)

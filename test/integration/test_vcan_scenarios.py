@@ -1,6 +1,7 @@
-"""Issue 4's scenarios: plant_sim, can_bridge and controller as separate processes (installed
-executables) on a real SocketCAN vcan0 and DDS, driven through the setpoint topic, observed on
-the bus (candump log, kernel timestamps) and on the topics, with faults injected.
+"""Issue 4's fault scenarios (2-8): plant_sim, can_bridge and controller as separate processes
+(installed executables) on a real SocketCAN vcan0 and DDS, in real time, driven through the
+setpoint topic, observed on the bus (kernel timestamps) and on the topics. Scenario 1 (closed
+loop on the paper's profile) is test_vcan_closed_loop.py.
 
 One long-lived system serves the whole module (process start-up in the emulated VM is the
 expensive part); the tests run in file order and each restarts what the one before killed.
@@ -17,42 +18,32 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-import vcan_vm
-from system import Record, Scenario, System, SystemOptions, ip_link, scaled, statuses, wheel_modes, wheel_values
-
-from hydrodrive_ros import metrics
-from hydrodrive_ros.commands.simulate import summarize
-from hydrodrive_ros.demo.recorder import NEUTRAL, DemoRecorder, Tick
-from hydrodrive_ros.demo.setpoint_player import SetpointSchedule
-from hydrodrive_ros.switching import Mode
+from system import (
+    Record,
+    Scenario,
+    System,
+    SystemOptions,
+    ip_link,
+    scaled,
+    scenario_session,
+    statuses,
+    wheel_modes,
+    wheel_values,
+)
 
 pytestmark = pytest.mark.vcan
 
 DOMAIN_ID = 91
 ENGINE_RPM = 1500.0  # headroom above the profile's 2 m/s (K omega = 4 m/s); as the demo
-IAE_TOLERANCE = 0.25  # relative to the core simulation of the same profile
 STARTUP_S = 60.0  # harness wait for the processes to come up (scaled)
 # Controller tick -> command frame on the bus (DDS + bridge), which "0.3 s plus one cycle" does not
 # cover; each check also asserts the controller's neutral tick itself against the bare deadline.
 FORWARDING_S = 0.1  # measured 30-60 ms in the emulated VM under load
-PLAYER_HZ = 20.0  # setpoint messages per second in the closed-loop scenario (CPU of the emulated guest)
-
-
-# In the emulated VM (Python 5-10x slower, two CPUs for three nodes and the test) the default
-# frame rates (plant step 0.01 s, encoder 50 Hz, EEC1 20 Hz) starve every process: the controller
-# then sees encoder data older than 0.3 s and goes neutral (measured: 2 CPUs saturated, 16 % of
-# the ticks lost). There plant_sim runs at a quarter of the frame load; the reference simulation
-# uses the same internal step. On a host with vcan0 the defaults of config/hydrodrive.yaml run.
-VM_PLANT = {"internal_step": 0.025, "encoder_rate": 20.0, "eec1_rate": 10.0}
-
-
-def plant_overrides() -> dict[str, float]:
-    return dict(VM_PLANT) if vcan_vm.in_vm() else {}
 
 
 @pytest.fixture(scope="module")
 def system(tmp_path_factory) -> Iterator[System]:
-    sys_ = System(SystemOptions(domain_id=DOMAIN_ID, engine_rpm=ENGINE_RPM, plant=plant_overrides()),
+    sys_ = System(SystemOptions(domain_id=DOMAIN_ID, engine_rpm=ENGINE_RPM),
                   tmp_path_factory.mktemp("vcan-system"))
     try:
         sys_.ensure_running()
@@ -63,125 +54,7 @@ def system(tmp_path_factory) -> Iterator[System]:
 
 @pytest.fixture
 def scenario(system: System, request: pytest.FixtureRequest, tmp_path) -> Iterator[Scenario]:
-    """Restart what an earlier scenario left dead or paused, wait for the loop, log the bus."""
-    failed_before = request.session.testsfailed
-    scen = Scenario(system, request.node.name, tmp_path)
-    t0 = time.monotonic()
-    started = system.ensure_running()
-    system.observer.setpoint = np.zeros(system.n)
-    system.wait_live(scaled(STARTUP_S))
-    scen.note(f"loop live {time.monotonic() - t0:.1f} s after the scenario start"
-              + (f" (started {', '.join(started)})" if started else ""))
-    if plant_overrides():
-        scen.note(f"plant_sim in the VM: {plant_overrides()}")
-    if system.install.build_s:
-        scen.note(f"package build (setup.py install, byte-compiled) took {system.install.build_s:.1f} s")
-    try:
-        yield scen
-    finally:
-        # pytest has reported the call phase by now: a failure increased testsfailed.
-        scen.finish(failed=request.session.testsfailed > failed_before)
-
-
-# --------------------------------------------------------------------------------------------
-# 1. Closed loop on the paper's ramp-and-step profile
-
-
-def reversal_problems(name: str, result, schedule: SetpointSchedule) -> list[str]:
-    """Command sign changes only at setpoint sign changes; the stiff mode of the new direction
-    entered after each reversal (before the next one)."""
-    j = schedule.names.index(name)
-    r, u, mode, t = result.r[:, j], result.u[:, j], result.mode[:, j], result.t
-    problems = []
-    direction = np.sign(r)
-    last_sign = 0.0  # sign of the latest nonzero setpoint
-    segments: list[tuple[int, float]] = []  # (start tick, sign) of each setpoint direction
-    for k, s in enumerate(direction):
-        if s != 0 and s != last_sign:
-            segments.append((k, s))
-            last_sign = s
-    bounds = [*(k for k, _ in segments), len(r)]
-    u_sign = np.sign(u)
-    prev = 0.0
-    for k in range(len(u)):
-        if u_sign[k] == 0:
-            continue
-        if prev != 0 and u_sign[k] != prev:
-            seg = max((i for i, (start, _) in enumerate(segments) if start <= k), default=None)
-            if seg is None or u_sign[k] != segments[seg][1]:
-                problems.append(f"{name}: command sign change at t = {t[k]:.1f} s to {u_sign[k]:+.0f} "
-                                f"while the setpoint direction is {segments[seg][1] if seg is not None else 0:+.0f}")
-        prev = u_sign[k]
-    for i, (start, s) in enumerate(segments):
-        if i == 0:
-            continue  # the first direction is not a reversal
-        want = Mode.STIFF_FORWARD if s > 0 else Mode.STIFF_REVERSE
-        window = mode[start:bounds[i + 1]]
-        if not np.any(window == want):
-            problems.append(f"{name}: no {want.name} after the reversal at t = {t[start]:.1f} s "
-                            f"(modes seen: {sorted(set(int(m) for m in window))})")
-    return problems
-
-
-def test_closed_loop_ramp_step(system: System, scenario: Scenario):
-    from hydrodrive_ros.demo.session import DemoOptions, reference_simulation  # matplotlib: not at collection
-    from hydrodrive_ros.nodes.recorder import parse_mode
-    from hydrodrive_ros.nodes.setpoint_player import SetpointPlayerNode
-
-    obs = system.observer
-    schedule = SetpointSchedule.from_profile("paper_ramp_step", system.sample_time, system.names)
-    obs.setpoint = None  # the player publishes from now on (wall clock)
-    player = SetpointPlayerNode(schedule, use_sim_time=False, rate_hz=PLAYER_HZ, context=obs.context)
-    obs.add_node(player)
-    try:
-        obs.wait_for("the profile to play to its end",
-                     lambda: system.check_alive() or (player.start_s is not None
-                                                      and player.elapsed_s >= schedule.duration_s + 0.15),
-                     schedule.duration_s + scaled(30), poll=0.2)
-    finally:
-        obs.remove_node(player)
-        obs.setpoint = np.zeros(system.n)
-    # The demo's recorder aligns ticks and true speeds per tick, times relative to the player's start.
-    recorder = DemoRecorder(schedule)
-    for rec in obs.since("wheel_state", player.start_s - 1.0, by="stamp"):
-        recorder.add_tick(Tick(t=rec.stamp - player.start_s, u=wheel_values(rec, system.names, "u"),
-                               mode=np.array([parse_mode(m) for m in wheel_modes(rec, system.names)], dtype=float),
-                               beta=wheel_values(rec, system.names, "beta"),
-                               speed=wheel_values(rec, system.names, "speed_estimate")))
-    for rec in obs.since("true_speed", player.start_s - 1.0, by="stamp"):
-        recorder.add_true_speed(rec.stamp - player.start_s, rec.value[0])
-    result = recorder.result()
-    rows = summarize(result, list(schedule.names))
-    # The core closed loop of the same profile: same engine speed, plant_sim's internal step as
-    # substeps, the setpoint after the controller's guard (the demo's reference simulation).
-    core = reference_simulation(DemoOptions(engine_rpm=ENGINE_RPM, plant_params=plant_overrides()),
-                                system.config, schedule)
-    iae = metrics.iae(result.r, result.v, result.dt)
-    core_iae = metrics.iae(schedule.values, core.v, core.dt)  # both against the published profile
-    core_rows = summarize(core, list(schedule.names))
-    ticks = len(result.t)
-    scenario.note(f"{ticks} controller ticks recorded of {len(schedule.values)} expected")
-    scenario.note("IAE m (vcan / core): " + ", ".join(
-        f"{n} {iae[j]:.3f}/{core_iae[j]:.3f}" for j, n in enumerate(schedule.names)))
-    scenario.note("command sign changes (vcan / core): " + ", ".join(
-        f"{n} {rows[n]['sign_changes']}/{core_rows[n]['sign_changes']}" for n in schedule.names))
-    scenario.note("mode switches (vcan / core): " + ", ".join(
-        f"{n} {rows[n]['mode_switches']}/{core_rows[n]['mode_switches']}" for n in schedule.names))
-    problems = []
-    if ticks < 0.97 * len(schedule.values):
-        problems.append(f"only {ticks} of {len(schedule.values)} controller ticks recorded")
-    neutral_ticks = int(np.count_nonzero(result.mode == NEUTRAL))
-    if neutral_ticks:
-        problems.append(f"{neutral_ticks} wheel-ticks in neutral during the profile (stale data?)")
-    for j, name in enumerate(schedule.names):
-        ours, ref = float(iae[j]), float(core_iae[j])
-        if not (math.isfinite(ours) and abs(ours - ref) <= IAE_TOLERANCE * ref):
-            problems.append(f"{name}: IAE {ours:.3f} m, core simulation {ref:.3f} m "
-                            f"({100 * (ours - ref) / ref:+.0f} %, allowed ±{100 * IAE_TOLERANCE:.0f} %)")
-        if rows[name]["limit_cycle"]:
-            problems.append(f"{name}: limit cycle (metrics.limit_cycle)")
-        problems += reversal_problems(name, result, schedule)
-    scenario.check(problems)
+    yield from scenario_session(system, request, tmp_path, scaled(STARTUP_S))
 
 
 # --------------------------------------------------------------------------------------------
@@ -237,29 +110,35 @@ def first_driving_after(system: System, t0: float, timeout: float) -> Record:
     return obs.wait_for("control to resume (a wheel state with no wheel in neutral)", find, timeout, poll=0.05)
 
 
-def neutral_tick_after(system: System, t0: float) -> float:
-    """Stamp (tick time) of the controller's first all-zero pump command after t0 (inf: none)."""
-    for rec in system.observer.since("pump_command", t0, by="stamp"):
-        if np.all(rec.value == 0.0):
-            return rec.stamp
-    return math.inf
+def settled_neutral(times: np.ndarray, driving: np.ndarray, t0: float) -> float:
+    """Time of the first neutral sample after the last driving one at or after t0 (the moment it
+    went neutral and stayed so); t0's first neutral sample when nothing drove after t0; inf: none."""
+    after = times >= t0
+    drove = np.flatnonzero(after & driving)
+    start = times[drove[-1]] if len(drove) else t0
+    neutral = np.flatnonzero((times > start) & ~driving) if len(drove) else np.flatnonzero(after & ~driving)
+    return float(times[neutral[0]]) if len(neutral) else math.inf
 
 
 def check_neutral_in_time(scenario: Scenario, system: System, what: str, t_ref: float, deadline: float,
-                          problems: list[str]) -> None:
-    """Neutral command frames for every pump on the bus within ``deadline`` (+ forwarding) of
-    t_ref (a bus time); the controller's neutral tick itself within ``deadline``."""
-    obs = system.observer
-    t_bus = obs.wait_for(f"neutral command frames after {what}",
-                         lambda: _finite(system.view.commands(system.recorder.since(t_ref), system.n)
-                                         .first_neutral_after(t_ref)), scaled(5))
-    t_tick = neutral_tick_after(system, t_ref)
+                          problems: list[str], hold_s: float = 1.0) -> None:
+    """After t_ref (a bus time) the loop goes neutral and stays so for hold_s: the controller's
+    neutral tick within ``deadline``, neutral frames for every pump on the bus within deadline
+    plus forwarding. (Measured from the last driving command, so neutral ticks that came and
+    went before do not count.)"""
+    time.sleep(max(0.0, t_ref + deadline + hold_s - time.time()))
+    t1 = t_ref + deadline + hold_s
+    recs = system.observer.since("pump_command", t_ref - 1.0, t1, by="stamp")
+    stamps = np.array([r.stamp for r in recs])
+    t_tick = settled_neutral(stamps, np.array([np.any(r.value != 0.0) for r in recs]), t_ref)
+    cmds = system.view.commands(system.recorder.since(t_ref - 1.0, t1), system.n)
+    t_bus = max(settled_neutral(t, u != 0.0, t_ref) for t, u in zip(cmds.t, cmds.u, strict=True))
     scenario.note(f"{what}: neutral frames on the bus {t_bus - t_ref:.3f} s after, controller's neutral tick "
                   f"{t_tick - t_ref:.3f} s after (deadline {deadline:.2f} s)")
-    if t_tick - t_ref > deadline:
+    if not t_tick - t_ref <= deadline:
         problems.append(f"{what}: the controller commanded neutral {t_tick - t_ref:.3f} s after, "
                         f"more than {deadline:.2f} s")
-    if t_bus - t_ref > deadline + FORWARDING_S:
+    if not t_bus - t_ref <= deadline + FORWARDING_S:
         problems.append(f"{what}: neutral frames on the bus {t_bus - t_ref:.3f} s after, more than "
                         f"{deadline:.2f} s + {FORWARDING_S} s forwarding")
 
@@ -427,7 +306,6 @@ def engine_fault(system: System, scenario: Scenario, what: str, params: dict, in
         bridge = obs.wait_for(f"can_bridge inputs ERROR for {what}",
                               lambda: saw_error(system, t_fault, "can_bridge: inputs"), scaled(5))
         scenario.note(f"{what}: controller says {ctrl[0]['message']!r}, can_bridge says {bridge[0]['message']!r}")
-        time.sleep(0.5)
         driving = [r for r in obs.since("pump_command", t_ref + deadline + 0.1, by="stamp") if np.any(r.value != 0.0)]
         if driving:
             problems.append(f"{what}: the controller drove again ({driving[0].value}) without valid engine speed")
@@ -785,7 +663,6 @@ def test_plant_silent(system: System, scenario: Scenario):
     errors = obs.wait_for("/diagnostics ERROR for the stale encoder data",
                           lambda: saw_error(system, t_kill, "controller: encoder data"), scaled(5))
     scenario.note(f"controller reports {errors[0]['message']!r}")
-    time.sleep(0.5)
     driving = [r for r in obs.since("pump_command", t_last + deadline + 0.1, by="stamp") if np.any(r.value != 0.0)]
     if driving:
         problems.append(f"the controller drove ({driving[0].value}) without encoder data")
