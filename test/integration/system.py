@@ -670,7 +670,9 @@ class System:
         params = run_dir / "scenario_params.yaml"
         bus = {"interface": "socketcan", "channel": CHANNEL}
         params.write_text(yaml.safe_dump({
-            "plant_sim": {"ros__parameters": {**bus, "engine_rpm": float(opts.engine_rpm), "seed": opts.seed,
+            # engine_profile overrides engine_rpm when not empty (config/hydrodrive.yaml sets one)
+            "plant_sim": {"ros__parameters": {**bus, "engine_rpm": float(opts.engine_rpm),
+                                              "engine_profile": [0.0, float(opts.engine_rpm)], "seed": opts.seed,
                                               **opts.plant}},
             "can_bridge": {"ros__parameters": {**bus, **opts.bridge}},
             "controller": {"ros__parameters": dict(opts.controller)},

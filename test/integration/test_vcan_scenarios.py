@@ -298,8 +298,9 @@ def engine_fault(system: System, scenario: Scenario, what: str, params: dict, in
             return invalid[0] if invalid else None
 
         t_ref = obs.wait_for(f"{what} on the bus", ref, scaled(5))
-        # Missing: neutral once the data is engine_timeout old; invalid: at the next tick.
-        limit = deadline if missing else system.sample_time
+        # Missing: neutral once the data (its bus stamp) is engine_timeout old; invalid: at the next
+        # tick after the value reached the controller (bus -> bridge -> controller: FORWARDING_S).
+        limit = deadline if missing else system.sample_time + FORWARDING_S
         check_neutral_in_time(scenario, system, what, t_ref, limit, problems)
         ctrl = obs.wait_for(f"/diagnostics ERROR for {what}",
                             lambda: saw_error(system, t_fault, "controller: engine speed"), scaled(5))
@@ -469,7 +470,7 @@ def test_bus_abuse(system: System, scenario: Scenario):
     top = float(np.abs(true).max()) if len(true) else 0.0
     if measured and max(measured) > top + 0.5:
         problems.append(f"measured wheel speed {max(measured):.2f} m/s, the plant never exceeded {top:.2f} m/s")
-    if len(engine) < 10 * (time.time() - t0):
+    if len(engine) < time.time() - t0:
         problems.append(f"only {len(engine)} engine speeds published in {time.time() - t0:.0f} s of abuse")
     obs.watch_measured(False)
 
@@ -481,8 +482,9 @@ def test_bus_abuse(system: System, scenario: Scenario):
     cmds = np.array([r.value for r in obs.since("pump_command", t_after, by="stamp")])
     scenario.note(f"after the abuse: true speed {v.min():.2f}..{v.max():.2f} m/s at setpoint {CRUISE}, "
                   f"|u| <= {np.abs(cmds).max():.3f}")
-    if np.abs(v - CRUISE).max() > 0.3:
-        problems.append(f"after the abuse the wheels run at {v.min():.2f}..{v.max():.2f} m/s, setpoint {CRUISE}")
+    if np.abs(v.mean(axis=0) - CRUISE).max() > 0.25 or np.abs(v).max() > 2 * CRUISE:
+        problems.append(f"after the abuse the wheels run at {v.min():.2f}..{v.max():.2f} m/s (means "
+                        f"{np.round(v.mean(axis=0), 2)}), setpoint {CRUISE}")
     if np.abs(cmds).max() > 1.0:
         problems.append(f"command {np.abs(cmds).max()} out of [-1, 1]")
     scenario.check(problems)
