@@ -180,3 +180,12 @@ def test_single_executor_mode_runs_the_loop(tmp_path):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["controller_ticks"] >= 0.95 * summary["expected_ticks"], summary
     assert all(0 < row["iae_m"] < 1.0 for row in summary["wheels"].values()), summary["wheels"]
+
+
+def test_staleness_timeouts_keep_their_wall_time_on_faster_sim_time(tmp_path):
+    from hydrodrive_ros.demo.session import DemoOptions, node_parameters
+
+    fast = node_parameters(DemoOptions(out=tmp_path, time_scale=2.0), "virtual", "x")["controller"]["ros__parameters"]
+    assert fast["encoder_timeout"] == pytest.approx(0.6) and fast["engine_timeout"] == pytest.approx(0.6)
+    slow = node_parameters(DemoOptions(out=tmp_path, time_scale=0.5), "virtual", "x")["controller"]["ros__parameters"]
+    assert "encoder_timeout" not in slow  # slower than real time: the configured 0.3 s hold

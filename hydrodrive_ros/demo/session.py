@@ -98,8 +98,24 @@ def node_parameters(opts: DemoOptions, interface: str, channel: str) -> dict[str
     return {
         "plant_sim": {"ros__parameters": plant},
         "can_bridge": {"ros__parameters": {**bus, "use_sim_time": True}},
-        "controller": {"ros__parameters": {"use_sim_time": True}},
+        "controller": {"ros__parameters": {"use_sim_time": True, **staleness_timeouts(opts)}},
     }
+
+
+STALENESS_TIMEOUTS = ("encoder_timeout", "engine_timeout")
+
+
+def staleness_timeouts(opts: DemoOptions) -> dict[str, float]:
+    """The controller's data-age limits stretched to the same wall time when sim time runs faster.
+
+    The limits (0.3 s) are about a stalled bus or ECU. In the one-process demo at x2 they would
+    be 0.15 s of wall time, and a stall of the Python process that long (other threads holding
+    the interpreter on a busy machine) would trip them; the vehicle runs in real time.
+    """
+    if opts.time_scale <= 1.0:
+        return {}
+    controller = _node_section(opts.config, "controller")
+    return {key: float(controller.get(key, 0.3)) * opts.time_scale for key in STALENESS_TIMEOUTS}
 
 
 def ros_arguments(opts: DemoOptions, params_file: Path) -> list[str]:
