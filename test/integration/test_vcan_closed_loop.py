@@ -27,7 +27,7 @@ from hydrodrive_ros.demo.recorder import NEUTRAL, DemoRecorder, Tick
 from hydrodrive_ros.demo.setpoint_player import SetpointSchedule
 from hydrodrive_ros.switching import Mode
 
-pytestmark = pytest.mark.vcan
+pytestmark = [pytest.mark.vcan, pytest.mark.vcan_realtime]
 
 DOMAIN_ID = 92
 ENGINE_RPM = 1500.0  # headroom above the profile's 2 m/s (K omega = 4 m/s); as the demo

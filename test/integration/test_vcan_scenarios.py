@@ -31,7 +31,7 @@ from system import (
     wheel_values,
 )
 
-pytestmark = pytest.mark.vcan
+pytestmark = [pytest.mark.vcan, pytest.mark.vcan_realtime]
 
 DOMAIN_ID = 91
 ENGINE_RPM = 1500.0  # headroom above the profile's 2 m/s (K omega = 4 m/s); as the demo
