@@ -32,15 +32,26 @@ def is_rosbag(path: str | Path) -> bool:
     return path.is_dir() and (path / "metadata.yaml").is_file()
 
 
-def _typestore():
-    from rosbags.typesys import Stores, get_typestore
+ROSBAGS_HINT = "reading rosbag2 recordings needs the 'rosbags' package (pip install rosbags==0.11.9; ./run has it)"
 
-    return get_typestore(Stores.ROS2_JAZZY)
+
+def _rosbags():
+    """The rosbags package, or a one-line LogError where it is not installed (e.g. a vehicle PC)."""
+    try:
+        import rosbags.rosbag2
+        import rosbags.typesys
+    except ImportError as exc:
+        raise LogError(ROSBAGS_HINT) from exc
+    return rosbags
+
+
+def _typestore():
+    typesys = _rosbags().typesys
+    return typesys.get_typestore(typesys.Stores.ROS2_JAZZY)
 
 
 def _series(path: Path, wheel: str) -> dict[str, list]:
-    from rosbags.rosbag2 import Reader
-
+    Reader = _rosbags().rosbag2.Reader
     store = _typestore()
     out: dict[str, list] = {"cmd_t": [], "cmd_u": [], "meas_t": [], "meas_y": [], "eng_t": [], "eng_w": []}
     try:
@@ -124,8 +135,7 @@ def write_bag(path: str | Path, t: Iterable[float], u: Iterable[float], y: Itera
     The measurement of sample k is received ``measurement_lead`` s before the command of k, as
     the controller publishes u[k] after reading y[k]. For tests, examples and tools.
     """
-    from rosbags.rosbag2 import Writer
-
+    Writer = _rosbags().rosbag2.Writer
     store = _typestore()
     JointState = store.types[JOINT_STATE]
     Header = store.types["std_msgs/msg/Header"]

@@ -43,3 +43,12 @@ def test_unknown_wheel_and_missing_bag(tmp_path, wheel1):
         rosbag_log.read_log(bag, wheel="wheel_9")
     with pytest.raises(LogError, match="not a rosbag2 directory"):
         rosbag_log.read_log(tmp_path)
+
+
+def test_missing_rosbags_is_a_one_line_error(tmp_path, monkeypatch):
+    import sys
+
+    for name in ("rosbags", "rosbags.rosbag2", "rosbags.typesys"):
+        monkeypatch.setitem(sys.modules, name, None)  # as on a vehicle PC without it
+    with pytest.raises(LogError, match="needs the 'rosbags' package"):
+        rosbag_log.write_bag(tmp_path / "bag", [0.0], [0.0], [0.0], [745.0])
