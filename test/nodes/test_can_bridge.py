@@ -19,7 +19,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from hydrodrive_ros.can.can_map import CanMap, CommandFrame
+from hydrodrive_ros.can.can_map import CommandFrame
 from hydrodrive_ros.nodes import topics
 from hydrodrive_ros.nodes.can_bridge import CanBridgeNode
 from hydrodrive_ros.parameters import ParameterError
@@ -28,19 +28,6 @@ DOMAIN = 60
 ROOT = Path(__file__).resolve().parents[2]
 WHEELS = ["wheel_1", "wheel_2", "wheel_3", "wheel_4"]
 PULSE = 4.7 / 2500
-
-
-@pytest.fixture(scope="module")
-def ctx():
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=DOMAIN)
-    yield context
-    rclpy.shutdown(context=context)
-
-
-@pytest.fixture(scope="module")
-def cmap():
-    return CanMap()
 
 
 class Rig:

@@ -15,26 +15,13 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from hydrodrive_ros.can.can_map import CanMap, EncoderFrame, EngineSpeed
+from hydrodrive_ros.can.can_map import EncoderFrame, EngineSpeed
 from hydrodrive_ros.can.pump_link import CommandSender
 from hydrodrive_ros.nodes import topics
 from hydrodrive_ros.nodes.plant_sim import PlantSimNode
 from hydrodrive_ros.parameters import ParameterError
 
 DOMAIN = 61
-
-
-@pytest.fixture(scope="module")
-def ctx():
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=DOMAIN)
-    yield context
-    rclpy.shutdown(context=context)
-
-
-@pytest.fixture(scope="module")
-def cmap():
-    return CanMap()
 
 
 class Rig:
