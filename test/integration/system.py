@@ -107,14 +107,8 @@ def _site_packages(prefix: Path) -> Path:
     return prefix / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}" / "site-packages"
 
 
-def _build(ws: Path) -> Path:
-    """Install the package into ``ws/install/hydrodrive_ros`` with the steps colcon's ament_python
-    build runs (``setup.py build`` + ``install --single-version-externally-managed``).
-
-    Not colcon itself: colcon's own start-up costs minutes in the emulated guest; test_colcon.py
-    covers ``colcon build`` and ``ros2 run`` resolution. Byte-compiled (setup.py install does it
-    unless PYTHONDONTWRITEBYTECODE, which ./run sets), so no node start compiles the package again.
-    """
+def stage_sources(ws: Path) -> Path:
+    """Copy the package's files into ``ws/src/hydrodrive_ros`` (a colcon workspace); return that folder."""
     src = ws / "src" / PACKAGE
     src.mkdir(parents=True)
     for name in PACKAGE_FILES:
@@ -123,6 +117,18 @@ def _build(ws: Path) -> Path:
             shutil.copytree(path, src / name, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
         else:
             shutil.copy2(path, src / name)
+    return src
+
+
+def _build(ws: Path) -> Path:
+    """Install the package into ``ws/install/hydrodrive_ros`` with the steps colcon's ament_python
+    build runs (``setup.py build`` + ``install --single-version-externally-managed``).
+
+    Not colcon itself: colcon's own start-up costs minutes in the emulated guest; test_colcon.py
+    covers ``colcon build`` and ``ros2 run`` resolution. Byte-compiled (setup.py install does it
+    unless PYTHONDONTWRITEBYTECODE, which ./run sets), so no node start compiles the package again.
+    """
+    src = stage_sources(ws)
     prefix = ws / "install" / PACKAGE
     build = ws / "build" / PACKAGE
     argv = [sys.executable, "setup.py", "-q", "egg_info", "--egg-base", str(build),

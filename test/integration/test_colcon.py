@@ -17,11 +17,10 @@ import time
 from pathlib import Path
 
 import pytest
+from system import PACKAGE, stage_sources
 
 REPO = Path(__file__).resolve().parents[2]
-PACKAGE = "hydrodrive_ros"
 EXECUTABLES = ("can_bridge", "controller", "plant_sim")
-PACKAGE_FILES = ("setup.py", "setup.cfg", "package.xml", "resource", "hydrodrive_ros", "config", "launch")
 DOMAIN_ID = "80"
 RUN_S = 2.0  # how long each executable runs once it is in the ROS graph (it must still be alive then)
 STARTUP_TIMEOUT_S = 60.0
@@ -38,14 +37,7 @@ def _colcon() -> str:
 @pytest.fixture(scope="module")
 def workspace(tmp_path_factory) -> Path:
     ws = tmp_path_factory.mktemp("colcon_ws")
-    src = ws / "src" / PACKAGE
-    src.mkdir(parents=True)
-    for name in PACKAGE_FILES:
-        path = REPO / name
-        if path.is_dir():
-            shutil.copytree(path, src / name, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-        else:
-            shutil.copy2(path, src / name)
+    stage_sources(ws)
     build = subprocess.run([_colcon(), "build", "--event-handlers", "console_direct-"], cwd=ws,
                            capture_output=True, text=True, timeout=300)
     assert build.returncode == 0, f"colcon build failed:\n{build.stdout[-3000:]}\n{build.stderr[-3000:]}"
