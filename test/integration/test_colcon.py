@@ -19,7 +19,6 @@ from pathlib import Path
 import pytest
 from system import PACKAGE, stage_sources
 
-REPO = Path(__file__).resolve().parents[2]
 EXECUTABLES = ("can_bridge", "controller", "plant_sim")
 DOMAIN_ID = "80"
 RUN_S = 2.0  # how long each executable runs once it is in the ROS graph (it must still be alive then)
