@@ -1,6 +1,6 @@
 """Node timing on the in-process bus: plant_sim + can_bridge + controller on python-can's
 ``virtual`` bus in one process, as ``./run demo`` runs them, for both ways of spinning them
-(``hydrodrive_ros.demo.session.NodeSpinner``: one SingleThreadedExecutor for all nodes, or one
+(``hydrodrive_ros.nodes.demo_session.NodeSpinner``: one SingleThreadedExecutor for all nodes, or one
 per node in its own thread); wall-clock time (no sim time), the paper's ramp-and-step setpoints through the
 setpoint topic.
 
@@ -30,9 +30,9 @@ import can
 import numpy as np
 import yaml
 
-from hydrodrive_ros.demo.session import EXECUTOR_MODES
-from hydrodrive_ros.demo.setpoint_player import SetpointSchedule
+from hydrodrive_ros.nodes.demo_session import EXECUTOR_MODES
 from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_system
+from hydrodrive_ros.sim.setpoint_schedule import SetpointSchedule
 
 TITLE = "ROS nodes on the in-process bus: tick-to-frame latency, encoder data age, timer jitter, CPU"
 TARGET_LATENCY_P99_MS = 5.0
@@ -88,8 +88,8 @@ def _percentiles(x, unit_scale=1e3) -> dict[str, float]:
 def measure(duration_s: float, mode: str = "single", domain_id: int | None = None) -> dict:
     """Run the three nodes for duration_s (wall) and return the raw measurements."""
     from hydrodrive_ros.can.can_map import KIND_COMMAND, CanMap
-    from hydrodrive_ros.demo.session import NodeSpinner, create_system_nodes, init_context, stop_system_nodes
     from hydrodrive_ros.nodes import topics
+    from hydrodrive_ros.nodes.demo_session import NodeSpinner, create_system_nodes, init_context, stop_system_nodes
     from hydrodrive_ros.nodes.setpoint_player import SetpointPlayerNode
 
     system = load_system(DEFAULT_CONFIG)

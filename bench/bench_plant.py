@@ -26,7 +26,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 from hydrodrive_ros.parameters import load_system
-from hydrodrive_ros.plant import Plant
+from hydrodrive_ros.plant.wheel_plant import Plant
 
 TITLE = "plant: batch simulator vs lfilter (eq. 1 only), wheel-steps per second"
 

@@ -25,7 +25,7 @@ import numpy as np
 from hydrodrive_ros.analysis.harmonic import first_harmonic, whole_periods
 from hydrodrive_ros.analysis.margin import dominant_frequency
 from hydrodrive_ros.parameters import ControlParams, EncoderParams, WheelParams
-from hydrodrive_ros.simulation import simulate_closed_loop
+from hydrodrive_ros.sim.closed_loop import simulate_closed_loop
 
 
 @dataclass

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hydrodrive_ros import metrics, profiles
 from hydrodrive_ros.parameters import ControlParams, EncoderParams, WheelParams
-from hydrodrive_ros.simulation import ClosedLoopResult, simulate_closed_loop
+from hydrodrive_ros.sim import metrics, profiles
+from hydrodrive_ros.sim.closed_loop import ClosedLoopResult, simulate_closed_loop
 
 PROFILES = ("paper_ramp", "paper_steps")
 VARIANTS_COMPARED = ("stiff", "soft", "three_mode")

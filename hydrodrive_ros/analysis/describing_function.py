@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydrodrive_ros.analysis.harmonic import first_harmonic, whole_periods
-from hydrodrive_ros.backlash import play
+from hydrodrive_ros.plant.backlash import play
 
 DEFAULT_DT = 0.01  # s: fine enough for the continuous-time element (the loop samples at 0.1 s)
 

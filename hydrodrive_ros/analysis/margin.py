@@ -32,9 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hydrodrive_ros import metrics
 from hydrodrive_ros.parameters import ControlParams, EncoderParams, WheelParams
-from hydrodrive_ros.simulation import simulate_closed_loop
+from hydrodrive_ros.sim import metrics
+from hydrodrive_ros.sim.closed_loop import simulate_closed_loop
 
 KICK_M_S, KICK_S = 1.0, 3.0
 HOLD_S, SETTLE_S = 90.0, 60.0

@@ -20,7 +20,7 @@ import can
 import numpy as np
 
 from hydrodrive_ros.can.can_map import CanMap, CommandFrame
-from hydrodrive_ros.pwm import command_to_duties, duties_to_command
+from hydrodrive_ros.plant.pwm import command_to_duties, duties_to_command
 
 
 class CommandSender:

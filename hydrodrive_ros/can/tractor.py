@@ -24,7 +24,7 @@ from hydrodrive_ros.can.bus_stats import BusStats
 from hydrodrive_ros.can.can_map import CanMap, CommandFrame, FrameDropped
 from hydrodrive_ros.can.pump_link import PumpEcu
 from hydrodrive_ros.parameters import ParameterError
-from hydrodrive_ros.plant import Plant, PlantTrace
+from hydrodrive_ros.plant.wheel_plant import Plant, PlantTrace
 
 ENGINE_MODES = ("ok", "error", "not_available", "silent")
 ENCODER_MODES = ("ok", "silent", "frozen")

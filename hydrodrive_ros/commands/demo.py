@@ -10,8 +10,8 @@ from pathlib import Path
 
 import yaml
 
-from hydrodrive_ros.demo.session import EXECUTOR_MODES, DemoError, DemoOptions, run_demo
 from hydrodrive_ros.errors import UserError
+from hydrodrive_ros.nodes.demo_session import EXECUTOR_MODES, DemoError, DemoOptions, run_demo
 from hydrodrive_ros.parameters import DEFAULT_CONFIG
 
 HELP = "closed-loop demo: plant_sim + can_bridge + controller on a CAN bus, per-wheel table, plot, bus log"

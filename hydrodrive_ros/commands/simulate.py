@@ -8,10 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
-from hydrodrive_ros import metrics, profiles
+from hydrodrive_ros.control.wheel_controller import VARIANTS
 from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_system
-from hydrodrive_ros.simulation import simulate_closed_loop
-from hydrodrive_ros.wheel_controller import VARIANTS
+from hydrodrive_ros.sim import metrics, profiles
+from hydrodrive_ros.sim.closed_loop import simulate_closed_loop
+from hydrodrive_ros.sim.summary import format_table, summarize
 
 HELP = "simulate the core closed loop (all wheels) on a setpoint profile and print a per-wheel table"
 
@@ -23,27 +24,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--variant", choices=VARIANTS, default="three_mode")
     parser.add_argument("--seed", type=int, default=0, help="noise seed")
     parser.add_argument("--json", type=Path, help="write the per-wheel figures to this file")
-
-
-def summarize(result, names: list[str]) -> dict[str, dict[str, float | int | bool]]:
-    """Per-wheel figures of a ClosedLoopResult: IAE (m), sign changes, mode switches, limit cycle."""
-    iae = metrics.iae(result.r, result.v, result.dt)
-    changes = metrics.sign_changes(result.u)
-    switches = metrics.mode_switches(result.mode)
-    cycles = metrics.limit_cycle(result.r, result.v, result.dt)
-    return {
-        name: {"iae_m": round(float(iae[i]), 4), "sign_changes": int(changes[i]),
-               "mode_switches": int(switches[i]), "limit_cycle": bool(cycles[i])}
-        for i, name in enumerate(names)
-    }
-
-
-def format_table(rows: dict[str, dict]) -> str:
-    lines = [f"{'wheel':<10} {'IAE m':>8} {'sign chg':>9} {'mode sw':>8} {'limit cycle':>12}"]
-    for name, row in rows.items():
-        lines.append(f"{name:<10} {row['iae_m']:>8.3f} {row['sign_changes']:>9d} "
-                     f"{row['mode_switches']:>8d} {'yes' if row['limit_cycle'] else 'no':>12}")
-    return "\n".join(lines)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -24,7 +24,7 @@ from hydrodrive_ros.can import candump
 from hydrodrive_ros.can.can_map import CanMap, CanMapConfig, CommandFrame, EncoderFrame, EngineSpeed, FrameDropped
 from hydrodrive_ros.data.log_table import LogError, LogTable, build_table
 from hydrodrive_ros.parameters import EncoderParams, ParameterError
-from hydrodrive_ros.pwm import duties_to_command
+from hydrodrive_ros.plant.pwm import duties_to_command
 
 STALE_ENCODER_S = 0.05  # no encoder frame this close to a grid instant: no measurement
 STALE_COMMAND_S = 0.3  # the pump ECU's command timeout: an older command no longer acts

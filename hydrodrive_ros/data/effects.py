@@ -1,7 +1,7 @@
 """Candidate model augmentations and the 0.1 s batch model the data workflows fit.
 
 This is the workflows' own model of the drivetrain, deliberately separate from the truth
-simulator's effect chain in hydrodrive_ros/pump.py (so that a test that hides an effect in the
+simulator's effect chain in hydrodrive_ros/plant/pump.py (so that a test that hides an effect in the
 plant and finds it here is not checking code against itself). The physics is the paper's
 Fig. 1 built from the core: eq. 1 from drive.FirstOrderLag, the sensor play from backlash.play,
 plus named command-side effects:
@@ -22,10 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hydrodrive_ros.backlash import play
-from hydrodrive_ros.drive import FirstOrderLag
 from hydrodrive_ros.parameters import Bound, ParameterError, WheelModel, WheelParams, check, model_from_mapping
-from hydrodrive_ros.pwm import quantise
+from hydrodrive_ros.plant.backlash import play
+from hydrodrive_ros.plant.drive import FirstOrderLag
+from hydrodrive_ros.plant.pwm import quantise
 
 BASE_KEYS = ("K", "a", "backlash", "delay", "k_noise")
 

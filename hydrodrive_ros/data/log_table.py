@@ -3,7 +3,7 @@
 Every input (CSV, candump, rosbag2) becomes a :class:`LogTable`: one row per 0.1 s sample with
 ``t`` (s), ``u`` (command sent at t, [-1, 1]), ``engine_rpm``, ``y`` (unsigned encoder speed in
 m/s over the sample ending at t) and optionally ``v_ref`` (signed reference speed, m/s). This is
-the core's sample convention (see hydrodrive_ros.simulation).
+the core's sample convention (see hydrodrive_ros.sim.closed_loop).
 
 Validation errors name the file, line and column. Gaps (a step longer than 1.5 sample periods,
 or samples the source marks invalid) are not errors: they split the log into contiguous parts,

@@ -12,7 +12,7 @@ import numpy as np
 
 from hydrodrive_ros.data.log_table import LogTable, build_table
 from hydrodrive_ros.parameters import EncoderParams, PlantEffects, WheelParams
-from hydrodrive_ros.simulation import simulate_open_loop
+from hydrodrive_ros.sim.closed_loop import simulate_open_loop
 
 
 def open_loop_table(t: np.ndarray, u: np.ndarray, rpm: np.ndarray, wheel: WheelParams, *,
@@ -37,7 +37,7 @@ def write_bus_log(path: str | Path, u: np.ndarray, rpm: np.ndarray, wheel: Wheel
     from hydrodrive_ros.can.candump import write
     from hydrodrive_ros.can.pump_link import CommandSender
     from hydrodrive_ros.can.tractor import EngineProfile, TractorSim
-    from hydrodrive_ros.plant import Plant
+    from hydrodrive_ros.plant.wheel_plant import Plant
 
     dt = 0.1 / substeps
     plant = Plant([wheel], dt, sample_time=0.1, encoder=encoder, effects=effects, rng=seed)

@@ -4,7 +4,7 @@ Subscribes to setpoints (SETPOINT JointState, wheel_setpoint(w) Float64), measur
 wheel speeds (MEASURED_SPEED) and engine speed (ENGINE_SPEED); each tick of one timer (node
 clock, so ROS sim time under ``use_sim_time``) asks ``ControlLoop`` for the commands and
 publishes PUMP_COMMAND (effort[i] = u, header stamp = the tick time), WHEEL_STATE and
-/diagnostics. All decisions are in ``hydrodrive_ros.control_loop``; see the README section
+/diagnostics. All decisions are in ``hydrodrive_ros.loop.control_loop``; see the README section
 "controller node" for parameters and topics.
 
     ros2 run hydrodrive_ros controller --ros-args --params-file config/hydrodrive.yaml
@@ -28,7 +28,7 @@ from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from hydrodrive_ros.control_loop import (
+from hydrodrive_ros.loop.control_loop import (
     ControlLoop,
     DiagnosticsThrottle,
     ParamSpec,
@@ -38,7 +38,7 @@ from hydrodrive_ros.control_loop import (
     configure,
     parameter_specs,
 )
-from hydrodrive_ros.input_health import data_time
+from hydrodrive_ros.loop.input_health import data_time
 from hydrodrive_ros.nodes import topics
 from hydrodrive_ros.nodes.runner import run_node
 from hydrodrive_ros.parameters import DEFAULT_CONFIG, ParameterError, SystemConfig, load_system

@@ -42,7 +42,7 @@ from hydrodrive_ros.nodes.can_bridge import INTERFACES
 from hydrodrive_ros.nodes.node_parameters import Spec, check_changes, declare, declare_can_map, declare_system
 from hydrodrive_ros.nodes.runner import run_node
 from hydrodrive_ros.parameters import ParameterError, PlantEffects
-from hydrodrive_ros.plant import Plant
+from hydrodrive_ros.plant.wheel_plant import Plant
 
 TRUE_SPEED = topics.TRUE_SPEED
 CLOCK_TOPIC = "/clock"

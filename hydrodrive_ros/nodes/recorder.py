@@ -18,9 +18,9 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from hydrodrive_ros.demo.recorder import NEUTRAL, DemoRecorder, Tick
+from hydrodrive_ros.control.switching import Mode
 from hydrodrive_ros.nodes import topics
-from hydrodrive_ros.switching import Mode
+from hydrodrive_ros.sim.demo_record import NEUTRAL, DemoRecorder, Tick
 
 # Best effort matches both reliable and best-effort publishers; deep so nothing is lost in bursts.
 OBSERVE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)

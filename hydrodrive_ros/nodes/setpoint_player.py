@@ -15,8 +15,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from hydrodrive_ros.demo.setpoint_player import SetpointSchedule
 from hydrodrive_ros.nodes import topics
+from hydrodrive_ros.sim.setpoint_schedule import SetpointSchedule
 
 
 class SetpointPlayerNode(Node):

@@ -7,7 +7,7 @@ from hydrodrive_ros.can.can_map import CanMap, EncoderFrame, EngineSpeed
 from hydrodrive_ros.can.pump_link import CommandSender
 from hydrodrive_ros.can.tractor import EngineProfile, TractorSim
 from hydrodrive_ros.parameters import ParameterError
-from hydrodrive_ros.plant import Plant
+from hydrodrive_ros.plant.wheel_plant import Plant
 
 
 @pytest.fixture()

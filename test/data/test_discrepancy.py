@@ -1,6 +1,6 @@
 """Discrepancy proof: effects hidden in the truth plant (core pulse-level plant) are named.
 
-The truth simulator's effects live in hydrodrive_ros/pump.py; the workflow's candidates in
+The truth simulator's effects live in hydrodrive_ros/plant/pump.py; the workflow's candidates in
 data/effects.py; they share no code.
 """
 

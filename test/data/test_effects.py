@@ -8,7 +8,7 @@ import pytest
 
 from hydrodrive_ros.data import effects
 from hydrodrive_ros.parameters import ParameterError, PlantEffects, WheelModel
-from hydrodrive_ros.simulation import simulate_open_loop
+from hydrodrive_ros.sim.closed_loop import simulate_open_loop
 
 
 def params(wheel, **over):
@@ -73,7 +73,7 @@ def test_backlash_holds_the_sensor_after_a_reversal(wheel1):
 
 def test_no_shared_code_with_the_truth_effects():
     source = open(effects.__file__).read()
-    assert "hydrodrive_ros.pump" not in source and "PumpStage" not in source
+    assert "hydrodrive_ros.plant.pump" not in source and "PumpStage" not in source
 
 
 def test_model_file_validation():

@@ -33,8 +33,8 @@ def test_cli_writes_a_file_the_controller_format_reads(tmp_path, capsys):
     t, u, rpm = read_experiment(out)
     assert out.read_text().splitlines()[0] == "t,u,engine_rpm"
     assert np.abs(u).max() == pytest.approx(0.5) and set(rpm) == {800.0, 1600.0}
-    pytest.importorskip("hydrodrive_ros.open_loop")
-    from hydrodrive_ros.open_loop import parse_experiment
+    pytest.importorskip("hydrodrive_ros.loop.open_loop")
+    from hydrodrive_ros.loop.open_loop import parse_experiment
 
     parsed = parse_experiment(out.read_text(), 0.1, str(out))
     np.testing.assert_allclose(parsed.u, u)

@@ -21,11 +21,11 @@ import pytest
 import vcan_vm
 from system import Scenario, System, SystemOptions, scaled, scenario_session, wheel_modes, wheel_values
 
-from hydrodrive_ros import metrics
-from hydrodrive_ros.commands.simulate import summarize
-from hydrodrive_ros.demo.recorder import NEUTRAL, DemoRecorder, Tick
-from hydrodrive_ros.demo.setpoint_player import SetpointSchedule
-from hydrodrive_ros.switching import Mode
+from hydrodrive_ros.control.switching import Mode
+from hydrodrive_ros.sim import metrics
+from hydrodrive_ros.sim.demo_record import NEUTRAL, DemoRecorder, Tick
+from hydrodrive_ros.sim.setpoint_schedule import SetpointSchedule
+from hydrodrive_ros.sim.summary import summarize
 
 pytestmark = [pytest.mark.vcan, pytest.mark.vcan_realtime]
 
@@ -102,7 +102,7 @@ def reversal_problems(name: str, result, schedule: SetpointSchedule) -> list[str
 
 
 def test_closed_loop_ramp_step(system: System, scenario: Scenario):
-    from hydrodrive_ros.demo.session import DemoOptions, reference_simulation  # matplotlib: not at collection
+    from hydrodrive_ros.nodes.demo_session import DemoOptions, reference_simulation  # matplotlib: not at collection
     from hydrodrive_ros.nodes.recorder import parse_mode
     from hydrodrive_ros.nodes.setpoint_player import SetpointPlayerNode
 

@@ -1,0 +1,95 @@
+"""Per-wheel speed controller: sign estimate (eq. 2), observer (eq. 4), switching (eq. 5) and
+the feedforward-integral controller (Fig. 5), for any number of wheels at once.
+
+Variants: ``three_mode`` (the paper's design), ``stiff`` (C_stiff on [-1, 1] always) and
+``soft`` (C_soft on [-1, 1] always), the last two for comparison.
+
+A setpoint of exactly 0 commands neutral (u = 0) and freezes the integrator: a hydrostatic
+drive holds the wheel at standstill with the swashplate centred, and the unsigned
+measurement cannot tell a creeping wheel's direction anyway.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from hydrodrive_ros.control.feedforward_integral import FeedforwardIntegral
+from hydrodrive_ros.control.observer import BacklashObserver
+from hydrodrive_ros.control.sign_estimate import SignEstimator
+from hydrodrive_ros.control.switching import Mode, mode_gain, mode_limits, select_mode
+from hydrodrive_ros.parameters import ControlParams, WheelParams
+
+VARIANTS = ("three_mode", "stiff", "soft")
+
+
+@dataclass
+class ControlStep:
+    """One tick's result per wheel: command u, Mode, observer beta, signed speed estimate (m/s)."""
+
+    u: np.ndarray
+    mode: np.ndarray
+    beta: np.ndarray
+    speed: np.ndarray
+
+
+class WheelSpeedController:
+    """Stateful controller for ``len(wheels)`` wheels, stepped every ``dt`` seconds."""
+
+    def __init__(
+        self,
+        wheels: Sequence[WheelParams],
+        control: ControlParams,
+        dt: float,
+        variant: str = "three_mode",
+    ) -> None:
+        if variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+        self.n = len(wheels)
+        self.control, self.variant = control, variant
+        self.sign = SignEstimator(wheels)
+        self.observer = BacklashObserver(wheels, dt)
+        self.law = FeedforwardIntegral(wheels, control.schedule_rpm / 60.0)
+        self.u = np.zeros(self.n)
+        self.omega = np.zeros(self.n)
+
+    def set_control(self, control: ControlParams) -> None:
+        """New gains, epsilon and schedule; they apply from the next step, state is kept."""
+        self.control = control
+        self.law.omega_ref = control.schedule_rpm / 60.0
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        """Start over (all wheels, or where ``mask`` is true): soft mode, gap uncertain, u = 0."""
+        index = slice(None) if mask is None else mask
+        for part in (self.sign, self.observer, self.law):
+            part.reset(mask)
+        self.u[index] = 0.0
+        self.omega[index] = 0.0
+
+    def _mode(self, beta: np.ndarray, r: np.ndarray) -> np.ndarray:
+        if self.variant == "three_mode":
+            return select_mode(beta, r)
+        if self.variant == "soft":
+            return np.full(self.n, Mode.SOFT)
+        return np.where(r < 0.0, Mode.STIFF_REVERSE, Mode.STIFF_FORWARD)
+
+    def step(self, r, y_unsigned, omega) -> ControlStep:
+        """Command for setpoints r (m/s), unsigned measured speeds (m/s), engine speed (rev/s)."""
+        r = np.broadcast_to(np.asarray(r, dtype=float), (self.n,))
+        omega = np.broadcast_to(np.asarray(omega, dtype=float), (self.n,))
+        speed = self.sign.update(self.u) * np.asarray(y_unsigned, dtype=float)
+        beta = self.observer.update(r, self.u, self.omega)
+        mode = self._mode(beta, r)
+        if self.variant == "three_mode":
+            lo, hi = mode_limits(mode, self.control.epsilon)
+        else:
+            lo, hi = np.full(self.n, -1.0), np.full(self.n, 1.0)
+        frozen = self.law.integral.copy()
+        u = self.law.step(r, speed, omega, mode_gain(mode, self.control), lo, hi)
+        moving = r != 0.0
+        self.law.integral = np.where(moving, self.law.integral, frozen)
+        self.u = np.where(moving, u, 0.0)
+        self.omega = omega.copy()
+        return ControlStep(self.u.copy(), mode, beta, speed)

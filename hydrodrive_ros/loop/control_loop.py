@@ -1,0 +1,416 @@
+"""The controller node's brain, without ROS: its parameters, one 10 Hz tick and its diagnostics.
+
+``ControlLoop.tick(now)`` takes the latest setpoints and measurements (handed in through
+``offer_setpoint``, ``health.record_speed`` and ``health.record_engine``) and returns the
+pump command of every wheel with the state to publish. It combines
+
+* the setpoint guard (``setpoint_guard``): NaN/inf rejected, clamp to max_speed, acceleration
+  limit, ramp to zero after the setpoint timeout;
+* input health (``input_health``): stale encoder or no valid engine speed -> neutral, and a
+  restart in soft mode with the observer reset when the data returns;
+* the paper's controller (``wheel_controller.WheelSpeedController``: eqs. 2, 4, 5-7) in
+  ``closed_loop`` mode, or experiment playback (``open_loop``) in ``open_loop`` mode.
+
+``parameter_specs`` lists every ROS parameter of the node (name, default, range) and
+``configure`` turns the flat parameter values into a validated ``Configuration``, so that
+start-up and ``ros2 param set`` checks are the same code and are tested without ROS.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from hydrodrive_ros.control.switching import Mode
+from hydrodrive_ros.control.wheel_controller import VARIANTS, WheelSpeedController
+from hydrodrive_ros.loop.input_health import HealthParams, HealthStep, InputHealth
+from hydrodrive_ros.loop.open_loop import Experiment, OpenLoopPlayer, PlayState, PlayStep, load_experiment
+from hydrodrive_ros.loop.setpoint_guard import GuardParams, GuardStep, SetpointEvent, SetpointGuard, Verdict
+from hydrodrive_ros.parameters import (
+    Bound,
+    ControlParams,
+    ParameterError,
+    SystemConfig,
+    WheelParams,
+    check,
+    system_from_mapping,
+)
+
+MODES = ("closed_loop", "open_loop")
+SAMPLE_TIME_BOUND = Bound(0.0, 10.0, open_lo=True)  # as parameters.system_from_mapping checks it
+DIAGNOSTICS_PERIOD_BOUND = Bound(0.0, 60.0, open_lo=True)
+OK, WARN, ERROR = 0, 1, 2  # diagnostic_msgs/DiagnosticStatus levels
+EVENT_HOLD_S = 2.0  # s a rejected/clamped setpoint keeps the setpoint status at WARN
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """The controller's own parameters (the ``controller:`` block of config/hydrodrive.yaml).
+
+    mode: closed_loop | open_loop; variant: three_mode | stiff | soft (read-only);
+    open_loop_file: experiment CSV played in open_loop mode; open_loop_wheels: wheels it drives;
+    diagnostics_period: s between /diagnostics messages when nothing changes.
+    """
+
+    mode: str = "closed_loop"
+    variant: str = "three_mode"
+    guard: GuardParams = field(default_factory=GuardParams)
+    health: HealthParams = field(default_factory=HealthParams)
+    open_loop_file: str = ""
+    open_loop_wheels: tuple[str, ...] = ()
+    diagnostics_period: float = 1.0
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """Everything the loop needs; ``experiment`` is loaded only in open_loop mode."""
+
+    system: SystemConfig
+    settings: ControllerSettings
+    experiment: Experiment | None = None
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One ROS parameter: name, default (None = no default), kind (double | string |
+    string_array), allowed range or choices, description, and whether it is read-only."""
+
+    name: str
+    default: Any
+    kind: str
+    description: str
+    bound: Bound | None = None
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+
+
+_WHEEL_DOC = {
+    "K": "static gain, m per engine rev (Table 1)",
+    "a": "pole of eq. 1 at the sample time (Table 1)",
+    "backlash": "sensor position backlash, m of wheel travel (Table 1)",
+    "delay": "total transfer delay, s",
+    "k_noise": "relative speed noise of eq. 3",
+}
+_CONTROL_DOC = {
+    "k_i_stiff": "integral gain of the stiff modes (eq. 6), u per m/s per sample",
+    "k_i_soft": "integral gain of the soft mode (eq. 7), u per m/s per sample",
+    "epsilon": "smallest |u| in a stiff mode (eq. 5)",
+    "schedule_rpm": "engine speed (rpm) at which the gains hold",
+}
+_GUARD_DOC = {
+    "max_speed": "largest |setpoint| in m/s (larger ones are clamped); open loop aborts beyond it",
+    "max_accel": "acceleration limit on setpoint changes, m/s^2",
+    "setpoint_timeout": "s without a setpoint before it ramps to zero",
+    "timeout_decel": "deceleration of that ramp to zero, m/s^2",
+}
+_HEALTH_DOC = {
+    "encoder_timeout": "largest age (s) of encoder speed data; older -> neutral",
+    "engine_timeout": "largest age (s) of engine speed data; older -> neutral",
+}
+
+
+def parameter_specs(defaults: SystemConfig | None, wheel_names: Sequence[str]) -> list[ParamSpec]:
+    """Every parameter of the controller node; shared (``/**``) values default to ``defaults``."""
+    base = ControllerSettings()
+    specs = [
+        ParamSpec("sample_time", defaults.sample_time if defaults else None, "double",
+                  "controller period and model sample time, s", SAMPLE_TIME_BOUND, read_only=True),
+    ]
+    for name in wheel_names:
+        wheel = defaults.wheels.get(name) if defaults else None
+        for f in fields(WheelParams):
+            value = getattr(wheel, f.name) if wheel else None
+            specs.append(ParamSpec(f"{name}.{f.name}", value, "double", f"{name}: {_WHEEL_DOC[f.name]}",
+                                   WheelParams.BOUNDS[f.name], read_only=True))
+    control = defaults.control if defaults else ControlParams()
+    for f in fields(ControlParams):
+        specs.append(ParamSpec(f"control.{f.name}", getattr(control, f.name), "double", _CONTROL_DOC[f.name],
+                               ControlParams.BOUNDS[f.name]))
+    for cls, doc, values in ((GuardParams, _GUARD_DOC, base.guard), (HealthParams, _HEALTH_DOC, base.health)):
+        for f in fields(cls):
+            specs.append(ParamSpec(f.name, getattr(values, f.name), "double", doc[f.name], cls.BOUNDS[f.name]))
+    specs += [
+        ParamSpec("diagnostics_period", base.diagnostics_period, "double",
+                  "s between /diagnostics messages when nothing changes", DIAGNOSTICS_PERIOD_BOUND),
+        ParamSpec("mode", base.mode, "string", "closed_loop (speed control) or open_loop (play open_loop_file)",
+                  choices=MODES),
+        ParamSpec("variant", base.variant, "string", "controller variant: three_mode (the paper), stiff, soft",
+                  choices=VARIANTS, read_only=True),
+        ParamSpec("open_loop_file", base.open_loop_file, "string",
+                  "experiment CSV (t,u,engine_rpm at the sample time) played in open_loop mode"),
+        ParamSpec("open_loop_wheels", list(wheel_names), "string_array", "wheels driven in open_loop mode"),
+    ]
+    return specs
+
+
+def check_value(spec: ParamSpec, value: Any) -> Any:
+    """Validate one parameter value against its spec; ParameterError names it and the range."""
+    if value is None:
+        raise ParameterError(f"{spec.name}: not set (no default; give it in the params file or with -p)")
+    if spec.kind == "double":
+        return check(spec.name, value, spec.bound or Bound())
+    if spec.kind == "string":
+        if not isinstance(value, str):
+            raise ParameterError(f"{spec.name}: expected a string, got {value!r}")
+        if spec.choices and value not in spec.choices:
+            raise ParameterError(f"{spec.name}: {value!r} is not one of {', '.join(spec.choices)}")
+        return value
+    if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+        raise ParameterError(f"{spec.name}: expected a list of strings, got {value!r}")
+    return list(value)
+
+
+def configure(values: Mapping[str, Any], wheel_names: Sequence[str]) -> Configuration:
+    """Validated Configuration from flat parameter ``values`` (dotted names, as ROS has them)."""
+    specs = {s.name: s for s in parameter_specs(None, wheel_names)}
+    v = {name: check_value(spec, values.get(name)) for name, spec in specs.items()}
+    shared: dict[str, Any] = {"sample_time": v["sample_time"], "wheel_names": list(wheel_names)}
+    for name in wheel_names:
+        shared[name] = {f.name: v[f"{name}.{f.name}"] for f in fields(WheelParams)}
+    shared["control"] = {f.name: v[f"control.{f.name}"] for f in fields(ControlParams)}
+    system = system_from_mapping(shared)
+    selected = tuple(v["open_loop_wheels"])
+    unknown = [w for w in selected if w not in wheel_names]
+    if unknown:
+        raise ParameterError(f"open_loop_wheels: {unknown[0]!r} is not a wheel (wheels: {', '.join(wheel_names)})")
+    settings = ControllerSettings(
+        mode=v["mode"],
+        variant=v["variant"],
+        guard=GuardParams(**{f.name: v[f.name] for f in fields(GuardParams)}),
+        health=HealthParams(**{f.name: v[f.name] for f in fields(HealthParams)}),
+        open_loop_file=v["open_loop_file"],
+        open_loop_wheels=selected,
+        diagnostics_period=v["diagnostics_period"],
+    )
+    experiment = None
+    if settings.mode == "open_loop":
+        if not settings.open_loop_file:
+            raise ParameterError("open_loop_file: required when mode is open_loop")
+        if not selected:
+            raise ParameterError("open_loop_wheels: name at least one wheel for open_loop mode")
+        experiment = load_experiment(settings.open_loop_file, system.sample_time)
+    return Configuration(system, settings, experiment)
+
+
+@dataclass(frozen=True)
+class Status:
+    """A diagnostic status without ROS types: level OK/WARN/ERROR, values as strings."""
+
+    name: str
+    level: int
+    message: str
+    values: dict[str, str] = field(default_factory=dict)
+    hardware_id: str = ""
+
+
+@dataclass
+class TickResult:
+    """What one tick decided: command u per wheel, the setpoint used (m/s), and the state to report."""
+
+    now: float
+    u: np.ndarray
+    r: np.ndarray
+    modes: list[str]
+    beta: np.ndarray
+    speed_estimate: np.ndarray  # signed, m/s; nan where the encoder data is stale
+    guard: GuardStep
+    health: HealthStep
+    play: PlayStep | None = None
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.6g}"
+
+
+class ControlLoop:
+    """State of the controller node between ticks; all decisions of the node are made here."""
+
+    def __init__(self, config: Configuration) -> None:
+        self.config = config
+        system, settings = config.system, config.settings
+        self.names = system.wheel_names
+        self.n = len(self.names)
+        self.controller = WheelSpeedController(system.wheel_list, system.control, system.sample_time,
+                                               settings.variant)
+        self.guard = SetpointGuard(self.n, settings.guard, system.sample_time)
+        self.health = InputHealth(self.n, settings.health)
+        self.player = self._player(config)
+        self.rejected = 0
+        self.clamped = 0
+        self.ignored = 0  # setpoints for unknown wheels, malformed messages, setpoints in open loop
+        self.last_event = ""
+        self.last_event_at = -math.inf  # s, time of the last rejected/clamped setpoint
+
+    def _player(self, config: Configuration) -> OpenLoopPlayer | None:
+        if config.settings.mode != "open_loop" or config.experiment is None:
+            return None
+        selected = np.array([name in config.settings.open_loop_wheels for name in self.names])
+        return OpenLoopPlayer(config.experiment, selected, config.system.sample_time)
+
+    @property
+    def settings(self) -> ControllerSettings:
+        return self.config.settings
+
+    def reconfigure(self, config: Configuration) -> None:
+        """Apply changed run-time parameters (gains, limits, timeouts, mode) from the next tick on."""
+        old = self.config.settings
+        new = config.settings
+        self.config = config
+        self.controller.set_control(config.system.control)
+        self.guard.params = new.guard
+        self.health.params = new.health
+        playback = (new.mode, new.open_loop_file, new.open_loop_wheels)
+        if playback != (old.mode, old.open_loop_file, old.open_loop_wheels):
+            self.player = self._player(config)
+            # Whatever ran before, closed loop starts over: soft mode, observer reset, setpoint 0.
+            self.controller.reset()
+            self.guard.clear()
+
+    def offer_setpoint(self, wheel: str, value: float, now: float) -> SetpointEvent | None:
+        """A setpoint (m/s) for ``wheel`` arrived at ``now`` (s); None if it was ignored."""
+        if wheel not in self.names:
+            self.ignored += 1
+            self.last_event = f"setpoint for unknown wheel {wheel!r} ignored"
+            return None
+        if self.settings.mode != "closed_loop":
+            self.ignored += 1
+            return None
+        event = self.guard.offer(self.names.index(wheel), value, now)
+        if event.verdict is not Verdict.ACCEPTED:
+            if event.verdict is Verdict.REJECTED:
+                self.rejected += 1
+            else:
+                self.clamped += 1
+            self.last_event, self.last_event_at = event.describe(wheel), now
+        return event
+
+    def note_malformed(self, what: str, now: float) -> None:
+        """A setpoint message that could not be used at all (e.g. names and values of different lengths)."""
+        self.rejected += 1
+        self.last_event, self.last_event_at = what, now
+
+    def tick(self, now: float) -> TickResult:
+        """One control period at time ``now`` (s, node clock)."""
+        guard = self.guard.step(now)
+        health = self.health.assess(now)
+        if self.player is not None:
+            return self._tick_open_loop(now, guard, health)
+        if health.recovered.any():
+            self.controller.reset(health.recovered)
+        driving = ~health.neutral
+        y = np.where(driving, np.nan_to_num(health.speed, nan=0.0), 0.0)
+        omega = health.omega if health.engine_valid else 0.0
+        step = self.controller.step(guard.r, y, omega)
+        u = np.where(driving, step.u, 0.0)
+        modes = [Mode(int(m)).name.lower() if d else "neutral" for m, d in zip(step.mode, driving, strict=True)]
+        beta, speed = step.beta.copy(), np.where(health.encoder_stale, np.nan, step.speed)
+        if health.neutral.any():
+            # Hold faulted wheels in the start state (soft, gap unknown, u = 0) until the data returns.
+            self.controller.reset(health.neutral)
+            beta = np.where(health.neutral, 0.0, beta)
+        return TickResult(now, u, guard.r, modes, beta, speed, guard, health)
+
+    def _tick_open_loop(self, now: float, guard: GuardStep, health: HealthStep) -> TickResult:
+        play = self.player.step(now, health.speed, ~health.neutral, self.settings.guard.max_speed)
+        self.controller.reset()
+        modes = ["open_loop" if s and play.state is PlayState.RUNNING else "neutral" for s in self.player.selected]
+        zeros = np.zeros(self.n)
+        return TickResult(now, play.u, zeros, modes, zeros, health.speed.copy(), guard, health, play)
+
+    def neutral(self) -> np.ndarray:
+        return np.zeros(self.n)
+
+    # -- reporting ---------------------------------------------------------------------------
+
+    def wheel_statuses(self, result: TickResult, prefix: str) -> list[Status]:
+        """Per-wheel state for WHEEL_STATE: mode, beta, speed_estimate, u, setpoint (m/s) and
+        encoder_age (s, age of the encoder data this tick used; inf = none yet)."""
+        out = []
+        for i, name in enumerate(self.names):
+            level = ERROR if result.health.neutral[i] else OK
+            values = {"mode": result.modes[i], "beta": _fmt(result.beta[i]),
+                      "speed_estimate": _fmt(result.speed_estimate[i]), "u": _fmt(result.u[i]),
+                      "setpoint": _fmt(result.r[i]), "encoder_age": _fmt(result.health.encoder_age[i])}
+            out.append(Status(f"{prefix}{name}", level, result.modes[i], values, name))
+        return out
+
+    def statuses(self, result: TickResult, prefix: str) -> list[Status]:
+        """/diagnostics content: encoder data, engine speed, setpoints, open loop, mode per wheel.
+
+        Messages stay the same while the situation does (ages are in the values), so a change
+        of (level, message) is a real change worth publishing at once.
+        """
+        h = result.health
+        stale = [n for n, s in zip(self.names, h.encoder_stale, strict=True) if s]
+        ages = {f"age {n}": _fmt(a) for n, a in zip(self.names, h.encoder_age, strict=True)}
+        limit = self.settings.health.encoder_timeout
+        out = [Status(f"{prefix}encoder data",
+                      ERROR if stale else OK,
+                      f"stale (older than {limit:g} s): {', '.join(stale)} -> neutral" if stale else "fresh",
+                      {**ages, "invalid values": str(self.health.invalid_speeds)})]
+        rpm = h.omega * 60.0 if h.engine_valid else math.nan
+        out.append(Status(f"{prefix}engine speed", ERROR if h.engine_problem else OK,
+                          f"{h.engine_problem} -> neutral" if h.engine_problem else "valid",
+                          {"rpm": _fmt(rpm), "age": _fmt(h.engine_age)}))
+        out.append(self._setpoint_status(result, prefix))
+        if self.player is not None and result.play is not None:
+            out.append(self._open_loop_status(result, prefix))
+        modes = {n: m for n, m in zip(self.names, result.modes, strict=True)}
+        neutral = [n for n, m in modes.items() if m == "neutral" and self.settings.mode == "closed_loop"]
+        out.append(Status(f"{prefix}modes", ERROR if any(result.health.neutral) else OK,
+                          f"{self.settings.mode}; neutral: {', '.join(neutral)}" if neutral else self.settings.mode,
+                          modes))
+        return out
+
+    def _setpoint_status(self, result: TickResult, prefix: str) -> Status:
+        g = result.guard
+        lost = [n for n, t, never in zip(self.names, g.timed_out, g.never_received, strict=True) if t and not never]
+        values = {"rejected": str(self.rejected), "clamped": str(self.clamped), "ignored": str(self.ignored),
+                  "last event": self.last_event}
+        values.update({f"setpoint {n}": _fmt(r) for n, r in zip(self.names, g.r, strict=True)})
+        if self.settings.mode != "closed_loop":
+            return Status(f"{prefix}setpoints", OK, "ignored in open_loop mode", values)
+        if result.now - self.last_event_at < EVENT_HOLD_S:
+            return Status(f"{prefix}setpoints", WARN,
+                          f"{self.rejected} rejected, {self.clamped} clamped; last: {self.last_event}", values)
+        if lost:
+            return Status(f"{prefix}setpoints", WARN,
+                          f"no setpoint for {self.settings.guard.setpoint_timeout:g} s: {', '.join(lost)}"
+                          " -> ramping to 0", values)
+        if g.never_received.all():
+            return Status(f"{prefix}setpoints", OK, "waiting for setpoints (holding 0)", values)
+        return Status(f"{prefix}setpoints", OK, "receiving", values)
+
+    def _open_loop_status(self, result: TickResult, prefix: str) -> Status:
+        play, player = result.play, self.player
+        exp = player.experiment
+        row = play.row
+        values = {"file": exp.source, "rows": str(len(exp)), "row": str(row),
+                  "progress": f"{100.0 * player.progress:.1f} %",
+                  "wheels": ", ".join(self.settings.open_loop_wheels)}
+        if row >= 0:
+            values.update({"t": _fmt(exp.t[row]), "u": _fmt(exp.u[row]),
+                           "engine_rpm requested": _fmt(exp.engine_rpm[row])})
+        values["engine_rpm measured"] = _fmt(result.health.omega * 60.0)
+        level = {PlayState.ABORTED: ERROR, PlayState.PAUSED: WARN, PlayState.WAITING: WARN}.get(play.state, OK)
+        message = play.state.value + (f": {play.reason}" if play.reason else "")
+        return Status(f"{prefix}open loop", level, message, values)
+
+
+class DiagnosticsThrottle:
+    """Publish /diagnostics when a (name, level, message) changed, else every ``period`` s."""
+
+    def __init__(self) -> None:
+        self.last_key: tuple | None = None
+        self.last_time = -math.inf
+
+    def due(self, now: float, statuses: Sequence[Status], period: float) -> bool:
+        key = tuple((s.name, s.level, s.message) for s in statuses)
+        if key != self.last_key or now - self.last_time >= period or now < self.last_time:
+            self.last_key, self.last_time = key, now
+            return True
+        return False

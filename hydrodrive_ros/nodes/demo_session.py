@@ -1,0 +1,422 @@
+"""Runs the closed-loop demo: plant_sim, can_bridge and controller on one bus, fed through the
+setpoint topic by the demo's setpoint player, observed by its recorder, on ROS sim time
+published by plant_sim.
+
+Two bus modes:
+
+* ``virtual`` (default): python-can's in-process ``virtual`` bus, every node in this process.
+  By default each node gets its own SingleThreadedExecutor spun by its own thread (``NodeSpinner``
+  "threads"); "single" spins all of them in one SingleThreadedExecutor on the main thread.  Why
+  one per node: each node keeps single-threaded callbacks exactly as in its own process on the
+  vehicle, the controller's tick never waits in a queue behind another node's callbacks, and
+  each executor waits on a small wait set (rclpy rebuilds it every spin), which costs less CPU;
+  the GIL still runs one callback at a time, so nothing in a node needs locking it did not need
+  before.  ``./run bench --only nodes`` measures both (README "Node benchmark": lower p99
+  tick-to-frame latency and less CPU with one executor per node).
+* ``socketcan:<channel>``: the three nodes as separate OS processes on a real SocketCAN channel
+  (vcan0 in tests), as on the vehicle; only the player, recorder and bus log run in this process.
+
+Either way the bus log is a python-can listener on its own bus handle writing candump format.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import can
+import numpy as np
+import yaml
+
+from hydrodrive_ros.can.candump import CandumpWriter
+from hydrodrive_ros.loop.setpoint_guard import GuardParams, guard_profile
+from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_system, read_yaml
+from hydrodrive_ros.sim.closed_loop import simulate_closed_loop
+from hydrodrive_ros.sim.demo_plots import plot_demo
+from hydrodrive_ros.sim.demo_record import DemoRecorder, summarize_demo
+from hydrodrive_ros.sim.setpoint_schedule import SetpointSchedule
+from hydrodrive_ros.sim.summary import summarize
+
+NODE_NAMES = ("plant_sim", "can_bridge", "controller")
+EFFECT_NAMES = ("deadzone", "saturation", "reverse_gain_ratio", "rate_limit", "extra_delay")
+EXECUTOR_MODES = ("single", "threads")
+STOP_ORDER = ("controller", "can_bridge", "plant_sim")  # controller neutral first, the pump side last
+
+
+class DemoError(RuntimeError):
+    """The demo could not run (reported to the user as one line)."""
+
+
+@dataclass
+class DemoOptions:
+    out: Path = Path("demo-output")
+    bus: str = "virtual"
+    profile: str = "paper_ramp_step"
+    duration_s: float | None = None  # None: the whole profile
+    time_scale: float = 2.0  # sim-s per wall-s
+    engine_rpm: float = 1500.0
+    seed: int = 0  # plant_sim noise seed (-1: random)
+    plant_params: dict[str, object] = field(default_factory=dict)
+    config: Path = DEFAULT_CONFIG
+    executor: str = "threads"  # see NodeSpinner
+    startup_timeout_s: float = 20.0
+    progress: Callable[[str], None] = lambda line: print(line, file=sys.stderr, flush=True)
+
+
+@dataclass
+class DemoOutcome:
+    summary: dict
+    table: str
+    wall_s: float
+    paths: dict[str, Path]
+
+
+def parse_bus(spec: str) -> tuple[str, str | None]:
+    """'virtual' -> ('virtual', None); 'socketcan:vcan0' -> ('socketcan', 'vcan0')."""
+    interface, _, channel = spec.partition(":")
+    if interface == "virtual" and not channel:
+        return "virtual", None
+    if interface == "socketcan" and channel:
+        return "socketcan", channel
+    raise DemoError(f"--bus {spec!r}: expected 'virtual' or 'socketcan:<channel>' (e.g. socketcan:vcan0)")
+
+
+def node_parameters(opts: DemoOptions, interface: str, channel: str) -> dict[str, dict]:
+    """Per-node parameter overrides (a ROS params file, on top of config/hydrodrive.yaml)."""
+    bus = {"interface": interface, "channel": channel}
+    plant = {**bus, "use_sim_time": False, "publish_clock": True, "time_scale": float(opts.time_scale),
+             "engine_rpm": float(opts.engine_rpm), "seed": int(opts.seed),
+             **{plant_parameter_name(k): v for k, v in opts.plant_params.items()}}
+    return {
+        "plant_sim": {"ros__parameters": plant},
+        "can_bridge": {"ros__parameters": {**bus, "use_sim_time": True}},
+        "controller": {"ros__parameters": {"use_sim_time": True, **staleness_timeouts(opts)}},
+    }
+
+
+STALENESS_TIMEOUTS = ("encoder_timeout", "engine_timeout")
+
+
+def staleness_timeouts(opts: DemoOptions) -> dict[str, float]:
+    """The controller's data-age limits stretched to the same wall time when sim time runs faster.
+
+    The limits (0.3 s) are about a stalled bus or ECU. In the one-process demo at x2 they would
+    be 0.15 s of wall time, and a stall of the Python process that long (other threads holding
+    the interpreter on a busy machine) would trip them; the vehicle runs in real time.
+    """
+    if opts.time_scale <= 1.0:
+        return {}
+    controller = _node_section(opts.config, "controller")
+    return {key: float(controller.get(key, 0.3)) * opts.time_scale for key in STALENESS_TIMEOUTS}
+
+
+def ros_arguments(opts: DemoOptions, params_file: Path) -> list[str]:
+    return ["--ros-args", "--params-file", str(opts.config), "--params-file", str(params_file)]
+
+
+def run_demo(opts: DemoOptions) -> DemoOutcome:
+    interface, channel = parse_bus(opts.bus)
+    system = load_system(opts.config)
+    schedule = SetpointSchedule.from_profile(opts.profile, system.sample_time, system.wheel_names, opts.duration_s)
+    opts.out.mkdir(parents=True, exist_ok=True)
+    channel = channel or f"hydrodrive-demo-{os.getpid()}"
+    params_file = opts.out / "demo_params.yaml"
+    params_file.write_text(yaml.safe_dump(node_parameters(opts, interface, channel), sort_keys=False))
+    recorder = DemoRecorder(schedule)
+    try:
+        log_bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
+    except (can.CanError, OSError) as exc:
+        raise DemoError(f"--bus {opts.bus}: cannot open {interface} channel {channel}: {exc}") from None
+    bus_log = CandumpWriter(opts.out / "bus.log", channel=channel)
+    notifier = can.Notifier(log_bus, [bus_log], timeout=0.05)
+    opts.progress(f"demo: {opts.profile} ({schedule.duration_s:.0f} s sim, x{opts.time_scale:g} real time) "
+                  f"on {interface}:{channel}, engine {opts.engine_rpm:.0f} rpm, output in {opts.out}/")
+    start = time.monotonic()
+    try:
+        if interface == "virtual":
+            _run_in_process(opts, schedule, recorder, params_file)
+        else:
+            _run_processes(opts, schedule, recorder, params_file)
+    finally:
+        notifier.stop()
+        bus_log.stop()
+        log_bus.shutdown()
+    wall_s = time.monotonic() - start
+    return _write_outputs(opts, system, schedule, recorder, wall_s, bus_log.count)
+
+
+class _Progress:
+    def __init__(self, opts: DemoOptions, schedule: SetpointSchedule, recorder: DemoRecorder):
+        self.opts, self.schedule, self.recorder = opts, schedule, recorder
+        self.start = time.monotonic()
+        self.next_report = self.start + 5.0
+
+    def __call__(self, player) -> None:
+        now = time.monotonic()
+        if player.start_s is None and now - self.start > self.opts.startup_timeout_s:
+            why = ("plant_sim published no /clock" if player.now_s() <= 0.0 else
+                   "the controller kept a wheel in neutral (no fresh encoder data or engine speed)")
+            raise DemoError(f"the closed loop did not come up within {self.opts.startup_timeout_s:.0f} s: {why}")
+        if now >= self.next_report:
+            self.next_report += 5.0
+            self.opts.progress(f"demo: sim {player.elapsed_s:5.1f} / {self.schedule.duration_s:.0f} s, "
+                               f"wall {now - self.start:4.1f} s, controller ticks {self.recorder.tick_count}")
+
+    def done(self, player) -> bool:
+        # One tick past the end so the last sample is recorded.
+        return player.start_s is not None and player.elapsed_s >= self.schedule.duration_s + 0.15
+
+
+def create_system_nodes(context) -> dict[str, object]:
+    """plant_sim, can_bridge and controller in ``context`` (parameters from its global arguments)."""
+    from hydrodrive_ros.nodes.can_bridge import CanBridgeNode
+    from hydrodrive_ros.nodes.controller import ControllerNode
+    from hydrodrive_ros.nodes.plant_sim import PlantSimNode
+
+    nodes: dict[str, object] = {}
+    try:
+        nodes["plant_sim"] = PlantSimNode(context=context)
+        nodes["can_bridge"] = CanBridgeNode(context=context)
+        nodes["controller"] = ControllerNode(context=context)
+    except BaseException:
+        for node in nodes.values():
+            node.destroy_node()
+        raise
+    return nodes
+
+
+class NodeSpinner:
+    """Runs the callbacks of in-process nodes.
+
+    ``single``: one SingleThreadedExecutor for every node, spun by the caller's thread.
+    ``threads``: one SingleThreadedExecutor per node, each spun by its own thread (every node keeps
+    single-threaded callbacks, as in its own process).
+    """
+
+    def __init__(self, context, mode: str = "single"):
+        from rclpy.executors import SingleThreadedExecutor
+
+        if mode not in EXECUTOR_MODES:
+            raise ValueError(f"executor mode {mode!r}: expected one of {EXECUTOR_MODES}")
+        self.mode, self._context, self._factory = mode, context, SingleThreadedExecutor
+        self._single = SingleThreadedExecutor(context=context) if mode == "single" else None
+        self._threads: dict[object, tuple[object, threading.Thread, threading.Event]] = {}
+
+    def add(self, node) -> None:
+        if self._single is not None:
+            self._single.add_node(node)
+            return
+        executor, stop = self._factory(context=self._context), threading.Event()
+        executor.add_node(node)
+
+        def spin() -> None:
+            while not stop.is_set():
+                executor.spin_once(timeout_sec=0.05)
+
+        thread = threading.Thread(target=spin, name=f"spin-{node.get_name()}", daemon=True)
+        self._threads[node] = (executor, thread, stop)
+        thread.start()
+
+    def spin_once(self, timeout_sec: float) -> None:
+        if self._single is not None:
+            self._single.spin_once(timeout_sec=timeout_sec)
+        else:
+            time.sleep(timeout_sec)
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.spin_once(0.02)
+
+    def remove(self, node) -> None:
+        """Stop spinning ``node`` (no-op for a node that was never added)."""
+        if self._single is not None:
+            if node in self._single.get_nodes():
+                self._single.remove_node(node)
+            return
+        if node not in self._threads:
+            return
+        executor, thread, stop = self._threads.pop(node)
+        stop.set()
+        thread.join(timeout=2.0)
+        executor.remove_node(node)
+        executor.shutdown()
+
+    def thread_of(self, node) -> threading.Thread | None:
+        entry = self._threads.get(node)
+        return entry[1] if entry else None
+
+    def shutdown(self) -> None:
+        for node in list(self._threads):
+            self.remove(node)
+        if self._single is not None:
+            self._single.shutdown()
+
+
+def stop_system_nodes(spinner: NodeSpinner, nodes: dict[str, object]) -> None:
+    """Controller neutral first (and forwarded by the bridge), then the bridge's neutral frames, then the plant."""
+    for name in STOP_ORDER:
+        node = nodes.get(name)
+        if node is None:
+            continue
+        if hasattr(node, "stop"):
+            node.stop("demo finished")
+            spinner.spin_for(0.2)
+        spinner.remove(node)
+        node.destroy_node()
+
+
+def init_context(args: list[str], domain_id: int | None = None):
+    """A fresh rclpy context; no rclpy signal handler, so Ctrl-C becomes KeyboardInterrupt here and the
+    nodes are still alive in ``finally`` to send their neutral commands."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    context = rclpy.Context()
+    rclpy.init(args=args, context=context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    return context
+
+
+def _run_in_process(opts: DemoOptions, schedule: SetpointSchedule, recorder: DemoRecorder, params_file: Path):
+    context = init_context(ros_arguments(opts, params_file))
+    spinner = NodeSpinner(context, opts.executor)
+    nodes: dict[str, object] = {}
+    try:
+        nodes = create_system_nodes(context)
+        _check_plant_params(nodes["plant_sim"], opts.plant_params)
+        player, recorder_node = _ros_nodes_in(context, schedule, recorder)
+        for node in [*nodes.values(), player, recorder_node]:
+            spinner.add(node)
+        progress = _Progress(opts, schedule, recorder)
+        while not progress.done(player):
+            spinner.spin_once(0.05)
+            progress(player)
+    finally:
+        # The player keeps publishing (zeros after the profile) until the controller has stopped.
+        stop_system_nodes(spinner, nodes)
+        spinner.shutdown()
+        context.try_shutdown()
+
+
+def _ros_nodes_in(context, schedule, recorder):
+    from hydrodrive_ros.nodes.recorder import RecorderNode
+    from hydrodrive_ros.nodes.setpoint_player import SetpointPlayerNode
+
+    holder: dict[str, RecorderNode] = {}
+    player = SetpointPlayerNode(schedule, ready=lambda: holder["recorder"].loop_live, context=context)
+    holder["recorder"] = RecorderNode(recorder, lambda: player.start_s, context=context)
+    return player, holder["recorder"]
+
+
+def plant_parameter_name(name: str) -> str:
+    """Hidden effects are plant_sim's ``effects.*`` parameters: 'deadzone' means 'effects.deadzone'."""
+    return name if "." in name or name not in EFFECT_NAMES else f"effects.{name}"
+
+
+def _check_plant_params(plant, params: dict[str, object]) -> None:
+    unknown = [k for k in params if not plant.has_parameter(plant_parameter_name(k))]
+    if unknown:
+        raise DemoError(f"--plant-param: plant_sim has no parameter {', '.join(map(repr, unknown))}")
+
+
+def _run_processes(opts: DemoOptions, schedule: SetpointSchedule, recorder: DemoRecorder, params_file: Path):
+    procs: dict[str, subprocess.Popen] = {}
+    logs = {}
+    context = init_context([])
+    executor = NodeSpinner(context, "single")
+    try:
+        for name in NODE_NAMES:
+            logs[name] = (opts.out / f"{name}.log").open("w")
+            code = f"import sys; from hydrodrive_ros.nodes.{name} import main; sys.exit(main())"
+            procs[name] = subprocess.Popen([sys.executable, "-c", code, *ros_arguments(opts, params_file)],
+                                           stdout=logs[name], stderr=subprocess.STDOUT)
+        player, recorder_node = _ros_nodes_in(context, schedule, recorder)
+        executor.add(player)
+        executor.add(recorder_node)
+        progress = _Progress(opts, schedule, recorder)
+        while not progress.done(player):
+            executor.spin_once(0.05)
+            progress(player)
+            for name, proc in procs.items():
+                if proc.poll() is not None:
+                    raise DemoError(f"{name} exited with {proc.returncode} (log: {opts.out / (name + '.log')})")
+    finally:
+        for name in STOP_ORDER:
+            proc = procs.get(name)
+            if proc is not None and proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+                try:
+                    proc.wait(timeout=15)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+        for log in logs.values():
+            log.close()
+        executor.shutdown()
+        context.try_shutdown()
+    bad = {name: p.returncode for name, p in procs.items() if p.returncode != 0}
+    if bad:
+        raise DemoError(f"node(s) did not exit cleanly: {bad} (logs in {opts.out}/)")
+
+
+def _node_section(config: Path, node: str) -> dict:
+    section = read_yaml(config).get(node, {}) or {}
+    return section.get("ros__parameters", {}) or {}
+
+
+def reference_simulation(opts: DemoOptions, system, schedule: SetpointSchedule):
+    """The core closed loop of what the demo runs, for comparison: the setpoint after the controller's
+    guard (clamp, acceleration limit), the plant stepped at plant_sim's internal_step, the nominal
+    plant (no hidden effects from --plant-param)."""
+    controller = _node_section(opts.config, "controller")
+    guard = GuardParams(**{k: float(controller[k]) for k in ("max_speed", "max_accel", "setpoint_timeout",
+                                                            "timeout_decel") if k in controller})
+    plant = {**_node_section(opts.config, "plant_sim"), **opts.plant_params}
+    substeps = max(1, int(round(system.sample_time / float(plant.get("internal_step", 0.01)))))
+    r = guard_profile(schedule.values, system.sample_time, guard)
+    return simulate_closed_loop(r, opts.engine_rpm / 60.0, system.wheel_list, system.control,
+                                dt=system.sample_time, encoder=system.encoder, seed=0, substeps=substeps)
+
+
+SERIES_KEYS = ("r", "u", "y", "v", "speed", "mode", "beta")
+
+
+def write_series(result, names: list[str], path: Path) -> None:
+    """Per-tick CSV: t (s) and, per wheel, setpoint r, command u, measured y, true v, estimate (m/s), mode, beta."""
+    columns = [result.t] + [getattr(result, key)[:, j] for j in range(len(names)) for key in SERIES_KEYS]
+    header = ",".join(["t"] + [f"{name}.{key}" for name in names for key in SERIES_KEYS])
+    np.savetxt(path, np.column_stack(columns), delimiter=",", header=header, comments="", fmt="%.6g")
+
+
+def _write_outputs(opts: DemoOptions, system, schedule: SetpointSchedule, recorder: DemoRecorder,
+                   wall_s: float, frames: int) -> DemoOutcome:
+    result = recorder.result()
+    if len(result.t) < 2:
+        raise DemoError(f"the controller published {recorder.tick_count} wheel states: no closed loop to report")
+    demo = summarize_demo(result, schedule)
+    core = reference_simulation(opts, system, schedule)
+    summary = {
+        "wheels": demo.rows,
+        "core_simulation": summarize(core, list(schedule.names)),
+        "profile": opts.profile, "duration_s": schedule.duration_s, "engine_rpm": opts.engine_rpm,
+        "bus": opts.bus, "time_scale": opts.time_scale, "plant_params": opts.plant_params,
+        "setpoint_sign_changes": demo.setpoint_sign_changes,
+        "controller_ticks": demo.ticks, "expected_ticks": demo.expected_ticks,
+        "bus_frames": frames, "wall_s": round(wall_s, 2),
+        "max_abs_u": [round(float(x), 4) for x in abs(result.u).max(axis=0)],
+    }
+    paths = {"summary": opts.out / "summary.json", "plot": opts.out / "demo.png", "bus_log": opts.out / "bus.log",
+             "series": opts.out / "series.csv"}
+    paths["summary"].write_text(json.dumps(summary, indent=2))
+    write_series(result, list(schedule.names), paths["series"])
+    plot_demo(result, list(schedule.names), paths["plot"],
+              title=f"hydrodrive demo: {opts.profile}, {opts.bus} bus, engine {opts.engine_rpm:.0f} rpm")
+    return DemoOutcome(summary=summary, table=demo.table(), wall_s=wall_s, paths=paths)

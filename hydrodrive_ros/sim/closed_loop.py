@@ -1,0 +1,140 @@
+"""Closed- and open-loop simulation of many wheels at once on the core plant.
+
+Sample convention (used by the data workflows too): sample k holds the command u[k] sent at
+t[k] and the measurement y[k] of the pulses counted over (t[k-1], t[k]].
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from hydrodrive_ros.control.wheel_controller import WheelSpeedController
+from hydrodrive_ros.parameters import ControlParams, EncoderParams, PlantEffects, WheelParams
+from hydrodrive_ros.plant.encoder import speed_from_pulses
+from hydrodrive_ros.plant.wheel_plant import Plant
+
+
+@dataclass
+class ClosedLoopResult:
+    """Time series of a closed-loop run, shape (steps, wheels); t in s, speeds in m/s.
+
+    v is the true signed speed over the interval ending at t[k] (what an external reference
+    encoder would see), y the unsigned encoder speed, speed the controller's signed estimate.
+    """
+
+    t: np.ndarray
+    r: np.ndarray
+    u: np.ndarray
+    y: np.ndarray
+    v: np.ndarray
+    speed: np.ndarray
+    mode: np.ndarray
+    beta: np.ndarray
+    dt: float
+
+
+def _as_columns(x: np.ndarray | float, steps: int, n: int) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if x.ndim == 1 and x.shape[0] == steps:
+        x = x[:, np.newaxis]
+    return np.broadcast_to(x, (steps, n))
+
+
+def simulate_closed_loop(
+    setpoint: np.ndarray,
+    omega_rev_s: np.ndarray | float,
+    wheels: Sequence[WheelParams],
+    control: ControlParams,
+    *,
+    dt: float = 0.1,
+    variant: str = "three_mode",
+    encoder: EncoderParams | None = None,
+    effects: PlantEffects | None = None,
+    noise: bool = True,
+    seed: int | None = 0,
+    substeps: int = 1,
+    initial_gap: float = 0.0,
+) -> ClosedLoopResult:
+    """Run the controller against the plant; ``setpoint`` is (steps,) or (steps, wheels).
+
+    ``substeps`` > 1 steps the plant finer than the controller (as plant_sim does).
+    """
+    n = len(wheels)
+    steps = np.asarray(setpoint).shape[0]
+    r = _as_columns(setpoint, steps, n)
+    omega = _as_columns(omega_rev_s, steps, n)
+    encoder = encoder or EncoderParams()
+    plant = Plant(wheels, dt / substeps, sample_time=dt, encoder=encoder, effects=effects,
+                  noise=noise, rng=seed, initial_gap=initial_gap)
+    controller = WheelSpeedController(wheels, control, dt, variant)
+    out = {key: np.zeros((steps, n)) for key in ("u", "y", "v", "speed", "mode", "beta")}
+    pulses = np.zeros(n, dtype=np.int64)
+    position = np.zeros(n)
+    y = np.zeros(n)
+    for k in range(steps):
+        tick = controller.step(r[k], y, omega[k])
+        for key in ("u", "mode", "beta", "speed"):
+            out[key][k] = getattr(tick, key)
+        out["y"][k] = y
+        out["v"][k] = (plant.position - position) / dt
+        position = plant.position.copy()
+        for _ in range(substeps):
+            trace = plant.step(tick.u, omega[k])
+        y = speed_from_pulses(trace.pulses - pulses, dt, encoder)
+        pulses = trace.pulses
+    t = np.arange(steps) * dt
+    return ClosedLoopResult(t=t, r=np.array(r), dt=dt, **out)
+
+
+@dataclass
+class OpenLoopResult:
+    """Open-loop run, shape (steps, wheels): y[k] unsigned encoder speed over (t[k-1], t[k]]."""
+
+    t: np.ndarray
+    u: np.ndarray
+    omega: np.ndarray
+    y: np.ndarray
+    v: np.ndarray
+    position: np.ndarray
+    sensor: np.ndarray
+
+
+def simulate_open_loop(
+    u: np.ndarray,
+    omega_rev_s: np.ndarray | float,
+    wheels: Sequence[WheelParams],
+    *,
+    dt: float = 0.1,
+    encoder: EncoderParams | None = None,
+    effects: PlantEffects | None = None,
+    noise: bool = True,
+    seed: int | np.random.Generator | None = 0,
+    initial_gap: float = 0.0,
+) -> OpenLoopResult:
+    """Batch open-loop simulation: commands ``u`` (steps,) or (steps, wheels), at ``dt``.
+
+    The plant state at t[k] results from the commands u[0..k-1]; y[0] is 0.
+    """
+    n = len(wheels)
+    steps = np.asarray(u).shape[0]
+    u = _as_columns(u, steps, n)
+    omega = _as_columns(omega_rev_s, steps, n)
+    encoder = encoder or EncoderParams()
+    plant = Plant(wheels, dt, sample_time=dt, encoder=encoder, effects=effects,
+                  noise=noise, rng=seed, initial_gap=initial_gap)
+    sensor0 = plant.sensor.copy()
+    trace = plant.run(u[:-1], omega[:-1])
+    pulses = np.concatenate([np.zeros((1, n), dtype=np.int64), trace.pulses])
+    zeros = np.zeros((1, n))
+    return OpenLoopResult(
+        t=np.arange(steps) * dt,
+        u=np.array(u),
+        omega=np.array(omega),
+        y=speed_from_pulses(np.diff(pulses, axis=0, prepend=0), dt, encoder),
+        v=np.concatenate([zeros, trace.speed]),
+        position=np.concatenate([zeros, trace.position]),
+        sensor=np.concatenate([sensor0[np.newaxis, :], trace.sensor]),
+    )

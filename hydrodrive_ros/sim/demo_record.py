@@ -1,0 +1,140 @@
+"""Accumulates what the demo observes on the topics and turns it into per-tick arrays and the
+per-wheel table (the same figures as ``hydrodrive simulate``: IAE m, sign changes, mode
+switches, limit cycle).
+
+Sampling follows the core's convention (``hydrodrive_ros.sim.closed_loop``): tick k at time t[k]
+holds the command u[k] and the controller state of that tick; v[k] is the mean true signed
+speed over (t[k-1], t[k]]; y[k] the latest unsigned measured speed that arrived by t[k];
+r[k] the demanded setpoint (the schedule) at t[k].  Times are s since the demo's start.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hydrodrive_ros.sim import metrics
+from hydrodrive_ros.sim.closed_loop import ClosedLoopResult
+from hydrodrive_ros.sim.setpoint_schedule import SetpointSchedule
+from hydrodrive_ros.sim.summary import format_table, summarize
+
+NEUTRAL = -1  # mode value of a wheel the controller holds in neutral (stale data, stopped)
+
+
+@dataclass
+class _Series:
+    """Time-stamped vectors (one value per wheel), appended as they arrive."""
+
+    t: list[float] = field(default_factory=list)
+    x: list[np.ndarray] = field(default_factory=list)
+
+    def add(self, t: float, x) -> None:
+        self.t.append(float(t))
+        self.x.append(np.asarray(x, dtype=float))
+
+    def arrays(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        if not self.t:
+            return np.zeros(0), np.zeros((0, n))
+        order = np.argsort(np.asarray(self.t), kind="stable")
+        return np.asarray(self.t)[order], np.vstack(self.x)[order]
+
+
+@dataclass
+class Tick:
+    """One controller cycle as reported on the wheel-state topic (arrays: one value per wheel)."""
+
+    t: float
+    u: np.ndarray
+    mode: np.ndarray
+    beta: np.ndarray
+    speed: np.ndarray
+
+
+class DemoRecorder:
+    """Collects ticks, true speeds and measured speeds; ``result()`` aligns them per tick."""
+
+    def __init__(self, schedule: SetpointSchedule):
+        self.schedule = schedule
+        self.names = list(schedule.names)
+        self._ticks: list[Tick] = []
+        self._true = _Series()
+        self._measured = _Series()
+
+    def add_tick(self, tick: Tick) -> None:
+        self._ticks.append(tick)
+
+    def add_true_speed(self, t: float, v) -> None:
+        self._true.add(t, v)
+
+    def add_measured_speed(self, t: float, y) -> None:
+        self._measured.add(t, y)
+
+    @property
+    def tick_count(self) -> int:
+        return len(self._ticks)
+
+    @property
+    def last_tick_time(self) -> float:
+        return self._ticks[-1].t if self._ticks else float("-inf")
+
+    def result(self) -> ClosedLoopResult:
+        """Per-tick arrays over the schedule's span (ticks before 0 or after its end are dropped)."""
+        n = len(self.names)
+        ticks = sorted((k for k in self._ticks if -1e-6 <= k.t <= self.schedule.duration_s + 1e-6),
+                       key=lambda k: k.t)
+        t = np.array([k.t for k in ticks])
+        stack = lambda key: np.vstack([getattr(k, key) for k in ticks]) if ticks else np.zeros((0, n))  # noqa: E731
+        tt, vv = self._true.arrays(n)
+        tm, ym = self._measured.arrays(n)
+        return ClosedLoopResult(
+            t=t, r=self.schedule.at(t).reshape(len(t), n), u=stack("u"), y=_latest(tm, ym, t),
+            v=_interval_means(tt, vv, t), speed=stack("speed"), mode=stack("mode"), beta=stack("beta"),
+            dt=self.schedule.dt)
+
+
+def _latest(ts: np.ndarray, xs: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The last sample at or before each t (zeros before the first sample)."""
+    out = np.zeros((len(t), xs.shape[1]))
+    if len(ts) == 0:
+        return out
+    idx = np.searchsorted(ts, t + 1e-9, side="right") - 1
+    valid = idx >= 0
+    out[valid] = xs[idx[valid]]
+    return out
+
+
+def _interval_means(ts: np.ndarray, xs: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Mean of the samples in (t[k-1], t[k]] (t[-1] taken as t[0] - dt); interpolated where none fell."""
+    out = np.zeros((len(t), xs.shape[1]))
+    if len(ts) == 0 or len(t) == 0:
+        return out
+    starts = np.concatenate([[t[0] - (t[1] - t[0] if len(t) > 1 else 0.1)], t[:-1]])
+    lo = np.searchsorted(ts, starts + 1e-9, side="right")
+    hi = np.searchsorted(ts, t + 1e-9, side="right")
+    for k, (a, b) in enumerate(zip(lo, hi, strict=True)):
+        if b > a:
+            out[k] = xs[a:b].mean(axis=0)
+        else:
+            out[k] = [np.interp(t[k], ts, xs[:, j]) for j in range(xs.shape[1])]
+    return out
+
+
+@dataclass
+class DemoSummary:
+    """What ``./run demo`` prints and writes to summary.json."""
+
+    rows: dict[str, dict]
+    setpoint_sign_changes: int
+    ticks: int
+    expected_ticks: int
+
+    def table(self) -> str:
+        return format_table(self.rows)
+
+
+def summarize_demo(result: ClosedLoopResult, schedule: SetpointSchedule) -> DemoSummary:
+    """Per-wheel figures via ``sim.summary.summarize`` plus the sanity counts."""
+    return DemoSummary(rows=summarize(result, list(schedule.names)),
+                       setpoint_sign_changes=int(metrics.sign_changes(schedule.values[:, 0])[0]),
+                       ticks=len(result.t), expected_ticks=len(schedule.values))

@@ -1,0 +1,209 @@
+import math
+
+import numpy as np
+import pytest
+
+from hydrodrive_ros.control.wheel_controller import WheelSpeedController
+from hydrodrive_ros.loop.control_loop import (
+    ERROR,
+    OK,
+    WARN,
+    ControlLoop,
+    DiagnosticsThrottle,
+    Status,
+    configure,
+    parameter_specs,
+)
+from hydrodrive_ros.parameters import ParameterError, load_system
+
+SYSTEM = load_system()
+NAMES = SYSTEM.wheel_names
+OMEGA = 745.0 / 60.0
+
+
+def values(**changes):
+    v = {s.name: s.default for s in parameter_specs(SYSTEM, NAMES)}
+    v.update({k.replace("__", "."): x for k, x in changes.items()})
+    return v
+
+
+def loop(**changes):
+    return ControlLoop(configure(values(**changes), NAMES))
+
+
+def feed(lp, t, speed=0.5, engine=OMEGA, wheels=None):
+    for i in range(lp.n) if wheels is None else wheels:
+        lp.health.record_speed(i, speed, t)
+    lp.health.record_engine(engine, t)
+
+
+def setpoints(lp, value, t):
+    for name in NAMES:
+        lp.offer_setpoint(name, value, t)
+
+
+def test_specs_cover_yaml_and_reuse_core_bounds():
+    specs = {s.name: s for s in parameter_specs(SYSTEM, NAMES)}
+    assert specs["wheel_3.backlash"].default == 0.587 and specs["wheel_3.backlash"].read_only
+    assert specs["control.k_i_stiff"].bound.describe() == "[0, 10]"
+    assert specs["wheel_1.a"].bound.describe() == "(0, 1)"
+    assert specs["mode"].choices == ("closed_loop", "open_loop")
+    assert specs["open_loop_wheels"].default == NAMES
+    config = configure(values(), NAMES)
+    assert config.system == SYSTEM  # same numbers as the core reads from config/hydrodrive.yaml
+    assert config.settings.guard.setpoint_timeout == 0.5 and config.settings.health.encoder_timeout == 0.3
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"control__k_i_stiff": -1.0}, r"control.k_i_stiff: -1.0 is outside the allowed range \[0, 10\]"),
+        ({"wheel_2__a": 1.0}, r"wheel_2.a: 1.0 is outside the allowed range \(0, 1\)"),
+        ({"max_speed": 0.0}, r"max_speed: 0.0 is outside the allowed range \(0, 50\]"),
+        ({"mode": "fast"}, r"mode: 'fast' is not one of closed_loop, open_loop"),
+        ({"open_loop_wheels": ["wheel_9"]}, r"open_loop_wheels: 'wheel_9' is not a wheel"),
+        ({"mode": "open_loop"}, r"open_loop_file: required when mode is open_loop"),
+        ({"wheel_1__K": None}, r"wheel_1.K: not set"),
+    ],
+)
+def test_configure_errors_name_parameter_and_range(change, message):
+    with pytest.raises(ParameterError, match=message):
+        configure(values(**change), NAMES)
+
+
+def test_healthy_tick_is_exactly_the_core_controller():
+    lp = loop(max_accel=1000.0)
+    ref = WheelSpeedController(SYSTEM.wheel_list, SYSTEM.control, SYSTEM.sample_time)
+    rng = np.random.default_rng(1)
+    for k in range(30):
+        t = k * 0.1
+        y = rng.uniform(0.0, 1.0, 4)
+        for i in range(4):
+            lp.health.record_speed(i, y[i], t)
+        lp.health.record_engine(OMEGA, t)
+        setpoints(lp, 1.0 if k < 15 else -0.5, t)
+        result = lp.tick(t)
+        expected = ref.step(np.full(4, 1.0 if k < 15 else -0.5), y, OMEGA)
+        assert result.u == pytest.approx(expected.u)
+        assert result.beta == pytest.approx(expected.beta)
+
+
+def test_stale_encoder_neutral_within_one_tick_then_soft_with_reset():
+    lp = loop(max_accel=1000.0)
+    for k in range(20):  # drive until the stiff mode is reached
+        feed(lp, k * 0.1)
+        setpoints(lp, 1.0, k * 0.1)
+        result = lp.tick(k * 0.1)
+    assert result.modes[0] == "stiff_forward" and result.u[0] > 0
+    # Measurements stop after t = 1.9; the engine speed keeps coming. Ticks at 2.05, 2.15, ...
+    neutral_at = None
+    for t in (2.05, 2.15, 2.25):
+        lp.health.record_engine(OMEGA, t)
+        setpoints(lp, 1.0, t)
+        result = lp.tick(t)
+        if neutral_at is None and not result.u.any():
+            neutral_at = t
+    assert neutral_at == 2.25  # the first tick with data older than 0.3 s (0.35 s)
+    assert result.u.tolist() == [0.0] * 4 and result.modes == ["neutral"] * 4
+    assert all(math.isnan(x) for x in result.speed_estimate)
+    statuses = {s.name: s for s in lp.statuses(result, "c: ")}
+    assert statuses["c: encoder data"].level == ERROR
+    assert statuses["c: modes"].level == ERROR
+    t = 2.35
+    feed(lp, t)
+    setpoints(lp, 1.0, t)
+    result = lp.tick(t)
+    assert result.modes == ["soft"] * 4
+    assert result.beta.tolist() == [0.0] * 4  # observer reset
+    assert lp.controller.law.integral == pytest.approx(
+        (result.r - result.speed_estimate) * SYSTEM.control.k_i_soft)  # integrator restarted from 0
+
+
+def test_engine_nan_neutral_and_reported():
+    lp = loop()
+    feed(lp, 0.0)
+    setpoints(lp, 1.0, 0.0)
+    assert lp.tick(0.0).u[0] != 0.0
+    feed(lp, 0.1, engine=math.nan)
+    result = lp.tick(0.1)
+    assert result.u.tolist() == [0.0] * 4
+    status = {s.name: s for s in lp.statuses(result, "")}["engine speed"]
+    assert status.level == ERROR and "not valid" in status.message
+
+
+def test_setpoint_events_reported_as_warn():
+    lp = loop()
+    feed(lp, 0.0)
+    assert lp.offer_setpoint("wheel_9", 1.0, 0.0) is None
+    lp.offer_setpoint("wheel_1", math.nan, 0.0)
+    lp.offer_setpoint("wheel_2", 9.0, 0.0)
+    result = lp.tick(0.0)
+    status = {s.name: s for s in lp.statuses(result, "")}["setpoints"]
+    assert status.level == WARN
+    assert (status.values["rejected"], status.values["clamped"], status.values["ignored"]) == ("1", "1", "1")
+    assert "clamped to 4 m/s" in status.message
+    assert result.r[1] == pytest.approx(1.0)  # 10 m/s^2 for 0.1 s towards the clamped 4 m/s
+    later = lp.tick(2.5)
+    assert {s.name: s for s in lp.statuses(later, "")}["setpoints"].level == WARN  # now: timed out
+    assert "ramping to 0" in {s.name: s for s in lp.statuses(later, "")}["setpoints"].message
+
+
+def test_reconfigure_gains_and_limits_take_effect():
+    lp = loop()
+    lp.reconfigure(configure(values(control__k_i_soft=0.0, control__schedule_rpm=1490.0, max_speed=1.0), NAMES))
+    assert lp.controller.control.k_i_soft == 0.0
+    assert lp.controller.law.omega_ref == pytest.approx(1490.0 / 60.0)
+    assert lp.offer_setpoint("wheel_1", 2.0, 0.0).target == 1.0
+
+
+def test_open_loop_mode_plays_file_on_selected_wheels(tmp_path):
+    path = tmp_path / "exp.csv"
+    path.write_text("t,u,engine_rpm\n0,0.2,745\n0.1,0.4,745\n")
+    lp = loop(mode="open_loop", open_loop_file=str(path), open_loop_wheels=["wheel_2"])
+    feed(lp, 0.0)
+    first = lp.tick(0.0)
+    assert first.u.tolist() == [0.0, 0.2, 0.0, 0.0]
+    assert first.modes == ["neutral", "open_loop", "neutral", "neutral"]
+    feed(lp, 0.1)
+    assert lp.tick(0.1).u.tolist() == [0.0, 0.4, 0.0, 0.0]
+    feed(lp, 0.2)
+    done = lp.tick(0.2)
+    assert done.u.tolist() == [0.0] * 4
+    status = {s.name: s for s in lp.statuses(done, "")}["open loop"]
+    assert status.level == OK and status.message == "finished" and status.values["progress"] == "100.0 %"
+    # back to closed loop: starts over from setpoint 0, soft
+    lp.reconfigure(configure(values(), NAMES))
+    assert lp.player is None and lp.guard.r.tolist() == [0.0] * 4
+
+
+def test_open_loop_aborts_beyond_max_speed(tmp_path):
+    path = tmp_path / "exp.csv"
+    path.write_text("t,u,engine_rpm\n0,1,745\n0.1,1,745\n0.2,1,745\n")
+    lp = loop(mode="open_loop", open_loop_file=str(path), max_speed=1.0)
+    feed(lp, 0.0, speed=0.5)
+    assert lp.tick(0.0).u.tolist() == [1.0] * 4
+    feed(lp, 0.1, speed=1.2)
+    result = lp.tick(0.1)
+    assert result.u.tolist() == [0.0] * 4
+    status = {s.name: s for s in lp.statuses(result, "")}["open loop"]
+    assert status.level == ERROR and status.message.startswith("aborted")
+
+
+def test_open_loop_stale_data_neutral(tmp_path):
+    path = tmp_path / "exp.csv"
+    path.write_text("t,u,engine_rpm\n0,1,745\n0.1,1,745\n0.2,1,745\n")
+    lp = loop(mode="open_loop", open_loop_file=str(path))
+    feed(lp, 0.0)
+    lp.tick(0.0)
+    result = lp.tick(0.4)  # data 0.4 s old
+    assert result.u.tolist() == [0.0] * 4 and result.play.state.value == "paused"
+
+
+def test_throttle_publishes_on_change_or_period():
+    throttle = DiagnosticsThrottle()
+    a, b = [Status("x", OK, "fine")], [Status("x", ERROR, "stale")]
+    assert throttle.due(0.0, a, 1.0)
+    assert not throttle.due(0.1, a, 1.0)
+    assert throttle.due(0.2, b, 1.0)  # level change: at once
+    assert not throttle.due(0.3, b, 1.0)
+    assert throttle.due(1.2, b, 1.0)

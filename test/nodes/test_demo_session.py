@@ -1,0 +1,191 @@
+"""``./run demo`` end to end, in-process on python-can's virtual bus (a shortened profile)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from hydrodrive_ros.can import candump
+from hydrodrive_ros.can.can_map import KIND_COMMAND, KIND_ENCODER, KIND_ENGINE, CanMap, CommandFrame
+
+REPO = Path(__file__).resolve().parents[2]
+DOMAIN_ID = "81"
+DURATION_S = 40.0  # ramp up, hold, ramp down through zero (at 35 s) to -1 m/s: one setpoint sign change
+TIME_SCALE = 2.0  # x4 works on an idle machine; x2 leaves margin for a loaded CI runner
+IAE_TOLERANCE = 0.25  # relative to the core simulation of the same profile
+
+
+def _demo(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    env = {**os.environ, "ROS_DOMAIN_ID": DOMAIN_ID, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+           "PYTHONPATH": str(REPO)}
+    return subprocess.run([sys.executable, "-m", "hydrodrive_ros.cli", "demo", *args], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    proc = _demo("--out", str(out), "--duration", str(DURATION_S), "--time-scale", str(TIME_SCALE))
+    assert proc.returncode == 0, f"demo failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr[-4000:]}"
+    return proc, out, json.loads((out / "summary.json").read_text())
+
+
+def test_clean_run_with_progress_and_table(demo):
+    proc, _, summary = demo
+    assert "Traceback" not in proc.stderr, proc.stderr[-4000:]
+    assert "demo: sim" in proc.stderr  # progress while it runs
+    for name in summary["wheels"]:
+        assert name in proc.stdout
+    assert "IAE m" in proc.stdout and "limit cycle" in proc.stdout
+
+
+def test_summary_figures_are_sane(demo):
+    _, _, summary = demo
+    wheels = summary["wheels"]
+    assert list(wheels) == ["wheel_1", "wheel_2", "wheel_3", "wheel_4"]
+    assert summary["setpoint_sign_changes"] == 1
+    assert summary["controller_ticks"] >= 0.97 * summary["expected_ticks"], summary
+    problems = []
+    for name, row in wheels.items():
+        assert set(row) == {"iae_m", "sign_changes", "mode_switches", "limit_cycle"}
+        core = summary["core_simulation"][name]["iae_m"]
+        if not (math.isfinite(row["iae_m"]) and abs(row["iae_m"] - core) <= IAE_TOLERANCE * core):
+            problems.append(f"{name}: IAE {row['iae_m']:.3f} m vs core simulation {core:.3f} m")
+        if row["limit_cycle"]:
+            problems.append(f"{name}: limit cycle")
+        if row["sign_changes"] != summary["setpoint_sign_changes"]:
+            problems.append(f"{name}: {row['sign_changes']} command sign changes, setpoint has "
+                            f"{summary['setpoint_sign_changes']}")
+        if row["mode_switches"] < 2:  # soft -> stiff forward, ..., stiff reverse at least
+            problems.append(f"{name}: only {row['mode_switches']} mode switches")
+    assert not problems, "\n".join(problems) + f"\n{json.dumps(summary, indent=1)}"
+
+
+def test_plot_written(demo):
+    _, out, _ = demo
+    assert (out / "demo.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_bus_log_parses_and_ends_neutral(demo):
+    _, out, summary = demo
+    frames = list(candump.read(out / "bus.log"))
+    assert len(frames) == summary["bus_frames"] > 0
+    can_map = CanMap()
+    kinds = {can_map.kind_of(f.arbitration_id) for f in frames}
+    assert {KIND_ENCODER, KIND_ENGINE, KIND_COMMAND} <= kinds
+    last: dict[int, CommandFrame] = {}
+    for frame in frames:
+        if can_map.kind_of(frame.arbitration_id) == KIND_COMMAND:
+            decoded = can_map.decode(frame.arbitration_id, frame.data)
+            last[decoded.index] = decoded
+    assert sorted(last) == [0, 1, 2, 3]
+    assert all(c.duty_a == 0 and c.duty_b == 0 for c in last.values()), f"last commands not neutral: {last}"
+    duties = [can_map.decode(f.arbitration_id, f.data) for f in frames if can_map.kind_of(f.arbitration_id)
+              == KIND_COMMAND]
+    assert any(c.duty_a > 0 for c in duties) and any(c.duty_b > 0 for c in duties)  # it drove both ways
+    assert all(c.duty_a == 0 or c.duty_b == 0 for c in duties)  # never both solenoids
+
+
+def test_unknown_plant_parameter_is_a_one_line_error(tmp_path):
+    proc = _demo("--out", str(tmp_path), "--duration", "1", "--plant-param", "no_such_effect=1", timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert "no_such_effect" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_bad_bus_is_a_one_line_error(tmp_path):
+    proc = _demo("--out", str(tmp_path), "--bus", "pcan", timeout=60)
+    assert proc.returncode == 2 and "socketcan:<channel>" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_plant_param_values():
+    from hydrodrive_ros.cli import UserError
+    from hydrodrive_ros.commands.demo import parse_plant_params
+
+    assert parse_plant_params(["deadzone=0.08", "rate_limit=2", "name=x"]) == {"deadzone": 0.08, "rate_limit": 2,
+                                                                               "name": "x"}
+    with pytest.raises(UserError, match="NAME=VALUE"):
+        parse_plant_params(["deadzone"])
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_interrupted_demo_stops_with_neutral_commands(tmp_path, sig):
+    env = {**os.environ, "ROS_DOMAIN_ID": DOMAIN_ID, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+           "PYTHONPATH": str(REPO)}
+    proc = subprocess.Popen([sys.executable, "-m", "hydrodrive_ros.cli", "demo", "--out", str(tmp_path)],
+                            cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not (tmp_path / "bus.log").exists():
+            time.sleep(0.2)
+        time.sleep(8.0)  # the profile is ramping up: the pumps are driven
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err[-3000:]
+    assert "Traceback" not in err and "interrupted" in err, err[-3000:]
+    can_map = CanMap()
+    last, driven = {}, False
+    for frame in candump.read(tmp_path / "bus.log"):
+        if can_map.kind_of(frame.arbitration_id) == KIND_COMMAND:
+            command = can_map.decode(frame.arbitration_id, frame.data)
+            last[command.index] = (command.duty_a, command.duty_b)
+            driven = driven or command.duty_a > 0
+    assert driven, "the pumps were never driven before the signal"
+    assert sorted(last) == [0, 1, 2, 3] and set(last.values()) == {(0, 0)}, last
+
+
+def test_plant_params_and_engine_rpm_reach_plant_sim(tmp_path):
+    """The demo's params file (on top of config/hydrodrive.yaml) sets what --plant-param/--engine-rpm say."""
+    import can
+
+    from hydrodrive_ros.nodes.demo_session import DemoOptions, init_context, node_parameters, ros_arguments
+    from hydrodrive_ros.nodes.plant_sim import PlantSimNode
+
+    opts = DemoOptions(out=tmp_path, engine_rpm=1200.0, plant_params={"deadzone": 0.08, "extra_delay": 0.1})
+    params = tmp_path / "demo_params.yaml"
+    params.write_text(yaml.safe_dump(node_parameters(opts, "virtual", "pass-through")))
+    context = init_context(ros_arguments(opts, params), domain_id=int(DOMAIN_ID))
+    bus = can.Bus(interface="virtual", channel="pass-through")
+    try:
+        plant = PlantSimNode(context=context, bus=bus, start=False)
+        values = {name: plant.get_parameter(name).value for name in
+                  ("effects.deadzone", "effects.extra_delay", "engine_rpm", "publish_clock", "time_scale", "seed")}
+        plant.destroy_node()
+    finally:
+        bus.shutdown()
+        context.try_shutdown()
+    assert values == {"effects.deadzone": 0.08, "effects.extra_delay": 0.1, "engine_rpm": 1200.0,
+                      "publish_clock": True, "time_scale": 2.0, "seed": 0}
+
+
+def test_missing_socketcan_channel_is_a_one_line_error(tmp_path):
+    proc = _demo("--out", str(tmp_path), "--bus", "socketcan:nosuchcan9", timeout=60)
+    assert proc.returncode == 2 and "cannot open socketcan channel nosuchcan9" in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_single_executor_mode_runs_the_loop(tmp_path):
+    proc = _demo("--out", str(tmp_path), "--duration", "8", "--executor", "single")
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr[-3000:]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["controller_ticks"] >= 0.95 * summary["expected_ticks"], summary
+    assert all(0 < row["iae_m"] < 1.0 for row in summary["wheels"].values()), summary["wheels"]
+
+
+def test_staleness_timeouts_keep_their_wall_time_on_faster_sim_time(tmp_path):
+    from hydrodrive_ros.nodes.demo_session import DemoOptions, node_parameters
+
+    fast = node_parameters(DemoOptions(out=tmp_path, time_scale=2.0), "virtual", "x")["controller"]["ros__parameters"]
+    assert fast["encoder_timeout"] == pytest.approx(0.6) and fast["engine_timeout"] == pytest.approx(0.6)
+    slow = node_parameters(DemoOptions(out=tmp_path, time_scale=0.5), "virtual", "x")["controller"]["ros__parameters"]
+    assert "encoder_timeout" not in slow  # slower than real time: the configured 0.3 s hold

@@ -1,0 +1,72 @@
+import numpy as np
+import pytest
+
+from hydrodrive_ros.sim.closed_loop import simulate_closed_loop
+from hydrodrive_ros.sim.demo_plots import plot_demo
+from hydrodrive_ros.sim.demo_record import DemoRecorder, Tick, summarize_demo
+from hydrodrive_ros.sim.setpoint_schedule import SetpointSchedule
+from hydrodrive_ros.sim.summary import summarize
+
+
+@pytest.fixture(scope="module")
+def core(system):
+    schedule = SetpointSchedule.from_profile("paper_ramp_step", system.sample_time, system.wheel_names, 40.0)
+    result = simulate_closed_loop(schedule.values, 1500 / 60, system.wheel_list, system.control,
+                                  dt=system.sample_time, encoder=system.encoder, seed=3)
+    return schedule, result
+
+
+def _feed(schedule, result, jitter_s=0.0, samples_per_tick=1, seed=0):
+    """A recorder fed as the topics would: ticks at t[k], v[k] spread over (t[k-1], t[k]], y[k] before t[k]."""
+    rng = np.random.default_rng(seed)
+    recorder = DemoRecorder(schedule)
+    dt = schedule.dt
+    for k, t in enumerate(result.t):
+        stamp = t + rng.uniform(0.0, jitter_s)  # a timer fires at or after its instant
+        recorder.add_tick(Tick(t=stamp, u=result.u[k], mode=result.mode[k], beta=result.beta[k],
+                               speed=result.speed[k]))
+        for i in range(samples_per_tick):
+            recorder.add_true_speed(t - dt + dt * (i + 0.5) / samples_per_tick, result.v[k])
+        recorder.add_measured_speed(t - 0.3 * dt, result.y[k])
+    return recorder
+
+
+def test_recorder_reproduces_the_core_arrays_and_table(core):
+    schedule, result = core
+    recorded = _feed(schedule, result, samples_per_tick=3).result()
+    for key in ("t", "r", "u", "y", "v", "speed", "mode", "beta"):
+        np.testing.assert_allclose(getattr(recorded, key), getattr(result, key), atol=1e-12, err_msg=key)
+    demo = summarize_demo(recorded, schedule)
+    assert demo.rows == summarize(result, list(schedule.names))
+    assert demo.ticks == demo.expected_ticks == len(schedule.values)
+    assert demo.setpoint_sign_changes == 1  # the ramp goes from +2 to -2 m/s once within 40 s
+    assert "wheel_4" in demo.table() and "IAE m" in demo.table()
+
+
+def test_tick_stamp_jitter_keeps_the_figures(core):
+    schedule, result = core
+    recorded = _feed(schedule, result, jitter_s=0.005).result()
+    reference = summarize(result, list(schedule.names))
+    rows = summarize_demo(recorded, schedule).rows
+    for name in schedule.names:
+        assert rows[name]["iae_m"] == pytest.approx(reference[name]["iae_m"], rel=0.02)
+        assert rows[name]["sign_changes"] == reference[name]["sign_changes"]
+
+
+def test_out_of_span_ticks_dropped_and_gaps_interpolated():
+    schedule = SetpointSchedule(values=np.zeros((4, 1)), dt=0.1, names=("w",))
+    recorder = DemoRecorder(schedule)
+    for t in (-0.1, 0.0, 0.1, 0.2, 0.3, 0.4):
+        recorder.add_tick(Tick(t=t, u=np.array([t]), mode=np.zeros(1), beta=np.zeros(1), speed=np.zeros(1)))
+    recorder.add_true_speed(0.0, [0.0])
+    recorder.add_true_speed(0.3, [3.0])
+    result = recorder.result()
+    np.testing.assert_allclose(result.t, [0.0, 0.1, 0.2, 0.3])
+    np.testing.assert_allclose(result.v.ravel(), [0.0, 1.0, 2.0, 3.0])  # 0.1, 0.2: no sample, interpolated
+    np.testing.assert_allclose(result.y.ravel(), 0.0)  # no measured speed arrived
+
+
+def test_plot_is_written(core, tmp_path):
+    schedule, result = core
+    path = plot_demo(result, list(schedule.names), tmp_path / "demo.png", title="test")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

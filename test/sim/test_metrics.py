@@ -1,0 +1,29 @@
+import numpy as np
+import pytest
+
+from hydrodrive_ros.sim import metrics
+
+
+def test_iae_sign_changes_mode_switches():
+    assert metrics.iae(np.ones((10, 1)), np.zeros((10, 1)), 0.1)[0] == pytest.approx(1.0)
+    assert metrics.sign_changes(np.array([0.1, 0.0, 0.2, -0.1, 0.0, -0.3, 0.4]))[0] == 2
+    assert metrics.mode_switches(np.array([[0], [0], [1], [1], [0]]))[0] == 2
+
+
+def test_limit_cycle_detector():
+    t = np.arange(0, 40, 0.1)
+    r = np.full_like(t, 1.5)
+    oscillating = 1.5 + 0.4 * np.sin(2.0 * t)
+    settled = 1.5 + 0.5 * np.exp(-t) + 0.02 * np.random.default_rng(0).normal(size=t.size)
+    found = metrics.limit_cycle(np.c_[r, r], np.c_[oscillating, settled], 0.1)
+    assert found.tolist() == [True, False]
+
+
+def test_decaying_transient_and_zero_holds():
+    t = np.arange(0, 40, 0.1)
+    decaying = 1.0 + 0.6 * np.exp(-t / 5) * np.sin(2.0 * t)
+    r = np.ones_like(t)
+    assert not metrics.limit_cycle(r, decaying, 0.1, settle_s=0.0)[0]
+    around_zero = 0.3 * np.sin(2.0 * t)
+    assert not metrics.limit_cycle(0 * r, around_zero, 0.1)[0]
+    assert metrics.limit_cycle(0 * r, around_zero, 0.1, include_zero=True)[0]
