@@ -5,6 +5,7 @@ a PNG and the candump log of the bus in --out."""
 from __future__ import annotations
 
 import argparse
+import shutil
 import signal
 from pathlib import Path
 
@@ -13,6 +14,11 @@ import yaml
 from hydrodrive_ros.errors import UserError
 from hydrodrive_ros.nodes.demo_session import EXECUTOR_MODES, DemoError, DemoOptions, run_demo
 from hydrodrive_ros.parameters import DEFAULT_CONFIG
+
+DOCS_DIR = Path(__file__).resolve().parents[2] / "docs" / "figures" / "demo"
+"""Where ``--docs`` puts summary.json and demo.png: the numbers docs/demo.md quotes (checked by
+test/test_docs_numbers.py)."""
+DOCS_FILES = ("summary", "plot")
 
 HELP = "closed-loop demo: plant_sim + can_bridge + controller on a CAN bus, per-wheel table, plot, bus log"
 
@@ -36,6 +42,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--startup-timeout", type=float, default=20.0, metavar="S",
                         help="wall s allowed until the closed loop runs (default: %(default)s)")
     parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="parameter YAML (default: %(default)s)")
+    parser.add_argument("--docs", action="store_true",
+                        help=f"also copy summary.json and demo.png to {DOCS_DIR} (source tree only): "
+                             "the figures the documentation quotes")
 
 
 def parse_plant_params(items: list[str]) -> dict[str, object]:
@@ -50,6 +59,14 @@ def parse_plant_params(items: list[str]) -> dict[str, object]:
             raise UserError(f"--plant-param {item!r}: value must be a number, a string or a boolean")
         params[name.strip()] = value
     return params
+
+
+def copy_to_docs(paths: dict[str, Path], docs_dir: Path = DOCS_DIR) -> list[Path]:
+    """Copy the demo's summary.json and demo.png into the documentation's figure folder."""
+    if not docs_dir.parent.is_dir():
+        raise UserError(f"--docs: {docs_dir.parent} does not exist (run from the source tree)")
+    docs_dir.mkdir(exist_ok=True)
+    return [Path(shutil.copy2(paths[key], docs_dir / paths[key].name)) for key in DOCS_FILES]
 
 
 def _interrupt(signum, _frame) -> None:
@@ -81,5 +98,8 @@ def run(args: argparse.Namespace) -> int:
     print(outcome.table)
     core = ", ".join(f"{name} {row['iae_m']:.3f}" for name, row in summary["core_simulation"].items())
     print(f"core simulation of the same profile, IAE m: {core}")
-    print("wrote " + ", ".join(str(p) for p in outcome.paths.values()))
+    written = list(outcome.paths.values())
+    if args.docs:
+        written += copy_to_docs(outcome.paths)
+    print("wrote " + ", ".join(str(p) for p in written))
     return 0
