@@ -105,9 +105,14 @@ def matches(written: str, tail: str, key: str, value) -> bool:
     return abs(_numbers_of(written) - value) <= 0.5 * 10.0 ** -digits * (1 + 1e-9) + 1e-12
 
 
+def _without_code(text: str) -> str:
+    """Code spans and fenced blocks blanked out, line numbers kept."""
+    return CODE.sub(lambda m: "\n" * m.group().count("\n"), text)
+
+
 def sourced_numbers(text: str):
-    """(line number, written number, unit text, file, key) of every source comment."""
-    for lineno, line in enumerate(text.splitlines(), 1):
+    """(line number, written number, unit text, file, key) of every source comment outside code."""
+    for lineno, line in enumerate(_without_code(text).splitlines(), 1):
         start = 0
         for match in SOURCE.finditer(line):
             before = NUMBER_BEFORE.search(line[start:match.start()])
@@ -118,7 +123,7 @@ def sourced_numbers(text: str):
 
 def unsourced_measures(text: str):
     """(line number, 'number unit') of numbers with a unit that have no source comment."""
-    text = CODE.sub(lambda m: "\n" * m.group().count("\n"), text)
+    text = _without_code(text)
     text = COMMENT.sub(lambda m: "<!--src-->" if SOURCE.fullmatch(m.group()) else "\n" * m.group().count("\n"), text)
     for lineno, line in enumerate(text.splitlines(), 1):
         for match in MEASURE.finditer(line):

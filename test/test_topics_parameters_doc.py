@@ -1,4 +1,5 @@
-"""README "Topics and parameters of all nodes" lists every parameter the nodes declare and every topic."""
+"""docs/nodes_and_parameters.md lists every parameter the nodes declare and every topic; the README's
+summary lists every topic too."""
 
 from __future__ import annotations
 
@@ -12,14 +13,16 @@ from rclpy.signals import SignalHandlerOptions
 
 from hydrodrive_ros.nodes import topics
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+PAGE = ROOT / "docs" / "nodes_and_parameters.md"
+README = ROOT / "README.md"
 DOMAIN_ID = 86
 
 
-def _section() -> str:
-    text = README.read_text()
+def _section(page: Path = PAGE) -> str:
+    text = page.read_text()
     match = re.search(r"<!-- section:topics-parameters -->(.*)<!-- /section:topics-parameters -->", text, re.S)
-    assert match, "README has no topics-parameters section"
+    assert match, f"{page.name} has no topics-parameters section"
     return match.group(1)
 
 
@@ -63,12 +66,14 @@ def test_every_declared_parameter_is_documented(declared):
             key = re.sub(r"^wheel_\d+\.", "<wheel>.", name)
             if key not in rows or rows[key][column] == "–":
                 missing.append(f"{node}: {name}")
-    assert not missing, "README topics-parameters table lacks: " + ", ".join(sorted(missing))
+    assert not missing, f"{PAGE.name} parameter table lacks: " + ", ".join(sorted(missing))
 
 
-def test_every_topic_is_documented():
-    rows = _table_rows(_section())
-    names = [topics.SETPOINT, topics.MEASURED_SPEED, topics.ENGINE_SPEED, topics.PUMP_COMMAND, topics.WHEEL_STATE,
-             topics.BUS_HEALTH, topics.DIAGNOSTICS, "/clock", topics.TRUE_SPEED,
-             topics.wheel_setpoint("<wheel>")]
-    assert [n for n in names if n not in rows] == []
+TOPICS = [topics.SETPOINT, topics.MEASURED_SPEED, topics.ENGINE_SPEED, topics.PUMP_COMMAND, topics.WHEEL_STATE,
+          topics.BUS_HEALTH, topics.DIAGNOSTICS, "/clock", topics.TRUE_SPEED, topics.wheel_setpoint("<wheel>")]
+
+
+@pytest.mark.parametrize("page", [PAGE, README], ids=lambda p: p.name)
+def test_every_topic_is_documented(page):
+    rows = _table_rows(_section(page))
+    assert [n for n in TOPICS if n not in rows] == []

@@ -1,6 +1,6 @@
 """The closed-loop margin gain that makes the loop oscillate, found by simulation (section 3).
 
-Loop (what we simulate, see README "analysis"): one wheel (Table 1) at the paper's test
+Loop (what we simulate, see docs/paper_analysis.md): one wheel (Table 1) at the paper's test
 engine speed of 745 rpm, the full plant (eq. 1 with 0.1 s delay, 8-bit input, position
 backlash, single-channel encoder, eq. 3 noise), the unsigned measurement signed by eq. 2,
 and the paper's integral feedback in plain unity feedback: C_stiff of eq. 6 (0.16 / (z - 1),
