@@ -202,3 +202,4 @@ def test_checker_flags_wrong_rounding_and_unsourced_numbers(tmp_path, monkeypatc
     assert any("t.missing: no such key" in p for p in problems)
     assert any("'2.8 s'" in p for p in problems) and any("'15 %'" in p for p in problems)
     assert len(problems) == 5, problems
+
