@@ -4,7 +4,7 @@
 #   sh docs/figures/workflows/regenerate.sh            # open loop only (a few seconds)
 #   sh docs/figures/workflows/regenerate.sh --demo     # also the closed loop through ./run demo
 set -eu
-out=docs/figures/workflows
+out=${HYDRODRIVE_WORKFLOWS_OUT:-docs/figures/workflows}   # another folder: to compare with the committed reports
 mkdir -p "$out/open_loop"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
