@@ -43,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="wall s allowed until the closed loop runs (default: %(default)s)")
     parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="parameter YAML (default: %(default)s)")
     parser.add_argument("--docs", action="store_true",
-                        help=f"also copy summary.json and demo.png to {DOCS_DIR} (source tree only): "
+                        help="also copy summary.json and demo.png to docs/figures/demo/ of the source tree: "
                              "the figures the documentation quotes")
 
 
