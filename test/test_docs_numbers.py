@@ -203,3 +203,20 @@ def test_checker_flags_wrong_rounding_and_unsourced_numbers(tmp_path, monkeypatc
     assert any("'2.8 s'" in p for p in problems) and any("'15 %'" in p for p in problems)
     assert len(problems) == 5, problems
 
+
+
+LINK = re.compile(r"\]\((?!https?://|#)(?P<target>[^)#\s]+)(?:#[^)]*)?\)")
+# pages that other branches of this session bring (issues 8, 9, 10, 11, 13); linked already
+PENDING = {"docs/gap_aware_controller.md", "docs/bringup.md", "docs/kinematics_and_odometry.md",
+           "docs/discrepancy.md", "docs/testing.md"}
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_relative_links_point_at_files(page):
+    missing = []
+    for match in LINK.finditer(_without_code(page.read_text())):
+        target = (page.parent / match["target"]).resolve()
+        name = str(target.relative_to(ROOT)) if target.is_relative_to(ROOT) else str(target)
+        if not target.exists() and name not in PENDING:
+            missing.append(match["target"])
+    assert missing == []
