@@ -7,7 +7,9 @@ The number right before the comment must equal the file's value rounded to the d
 unit of measurement (ms, s, m, %, frames/s, x) that carry no such comment are flagged unless
 they are a target, limit or parameter in ``ALLOWED`` below, or sit in code (``...`` or fenced).
 The files are rewritten by ``./run bench`` (bench/results.json), ``./run analyze``
-(docs/figures/analysis.json) and ``./run demo --docs`` (docs/figures/demo/summary.json).
+(docs/figures/analysis.json), ``./run demo --docs`` (docs/figures/demo/summary.json) and
+``sh docs/figures/workflows/regenerate.sh`` (the workflow reports). Also: every page is linked
+from docs/index.md and every relative link points at a file.
 """
 
 from __future__ import annotations
