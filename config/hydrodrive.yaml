@@ -22,6 +22,27 @@
     engine:
       idle_rpm: 740.0
       max_rpm: 2500.0
+    # Vehicle kinematics for /cmd_vel and /odom (hydrodrive_ros.kinematics, docs/kinematics_and_odometry.md).
+    # The paper's prototype: four identical wheels, each steered and driven. The paper gives no
+    # wheel positions: ASSUMED wheelbase 2.8 m and track 2.0 m (a 123 kW tractor), wheel_1/2 the
+    # front axle and wheel_3/4 the rear (Table 1's pairs), left before right. base_link: the centre
+    # of the four wheels (four_wheel_steering), the rear axle centre (ackermann), the front axle
+    # centre (articulated). x forward, y left, yaw counter-clockwise.
+    kinematics:
+      layout: four_wheel_steering   # four_wheel_steering | ackermann | articulated
+      corner_wheels: [wheel_1, wheel_2, wheel_3, wheel_4]  # front-left, front-right, rear-left, rear-right
+      wheelbase_m: 2.8              # front to rear axle (four_wheel_steering, ackermann)
+      track_front_m: 2.0            # left to right wheel centre, front axle (articulated: both axles)
+      track_rear_m: 2.0
+      front_length_m: 1.4           # articulated: frame joint to front axle
+      rear_length_m: 1.4            # articulated: frame joint to rear axle
+      max_wheel_speed_m_s: 3.5      # beyond it the whole twist is scaled down (drive limit ~4 m/s at 1500 rpm)
+      max_steering_angle_rad: 1.2   # |wheel steering angle| (four_wheel_steering wheels, ackermann front)
+      max_joint_angle_rad: 0.7      # |articulation angle|
+    odometry:
+      speed_sigma_fraction: 0.039   # travel std per tick relative to the travel (eq. 3 k_noise)
+      gap_sigma_fraction: 0.3       # std of the model travel added for an open sensor gap, relative
+      gap_floor_m_s: 0.05           # wheel speed std while its gap is open, m/s
     can_map:                      # CAN map: DBC file and the names in it (see README "CAN map")
       dbc_file: ""                # empty: the package's config/hydrodrive.dbc
       engine_message: EEC1        # SAE J1939 EEC1, 0x0CF00400

@@ -286,3 +286,105 @@ def model_from_mapping(data: Mapping[str, Any], where: str, effect_keys: frozens
     wheel = WheelParams.from_mapping({k: v for k, v in data.items() if k in base_keys}, where)
     effects = {k: check(f"{where}.{k}", v, Bound()) for k, v in data.items() if k in effect_keys}
     return WheelModel(wheel, effects)
+
+
+LAYOUTS = ("four_wheel_steering", "ackermann", "articulated")
+
+
+@dataclass(frozen=True)
+class KinematicsParams:
+    """Vehicle geometry for /cmd_vel and odometry (hydrodrive_ros.kinematics), lengths in m, angles in rad.
+
+    layout: four_wheel_steering (the paper's prototype: four identical wheels, each steered and
+    driven), ackermann (front axle steered, base_link at the rear axle centre) or articulated
+    (frame joint, base_link at the front axle centre). corner_wheels names the wheels at front-left,
+    front-right, rear-left, rear-right. wheelbase_m / track_*_m: four_wheel_steering and ackermann
+    (base_link of four_wheel_steering at the centre of the four wheels). front_length_m /
+    rear_length_m: joint to front / rear axle of the articulated frame (its track is track_front_m).
+    Limits: max_wheel_speed_m_s (the whole twist is scaled down beyond it), max_steering_angle_rad
+    (|wheel angle|), max_joint_angle_rad (|articulation angle|).
+    """
+
+    layout: str = "four_wheel_steering"
+    corner_wheels: tuple[str, ...] = ("wheel_1", "wheel_2", "wheel_3", "wheel_4")
+    wheelbase_m: float = 2.8
+    track_front_m: float = 2.0
+    track_rear_m: float = 2.0
+    front_length_m: float = 1.4
+    rear_length_m: float = 1.4
+    max_wheel_speed_m_s: float = 3.5
+    max_steering_angle_rad: float = 1.2
+    max_joint_angle_rad: float = 0.7
+
+    BOUNDS: ClassVar[dict[str, Bound]] = {
+        "wheelbase_m": Bound(0.0, 20.0, open_lo=True),
+        "track_front_m": Bound(0.0, 10.0, open_lo=True),
+        "track_rear_m": Bound(0.0, 10.0, open_lo=True),
+        "front_length_m": Bound(0.0, 10.0, open_lo=True),
+        "rear_length_m": Bound(0.0, 10.0, open_lo=True),
+        "max_wheel_speed_m_s": Bound(0.0, 50.0, open_lo=True),
+        "max_steering_angle_rad": Bound(0.0, math.pi / 2, open_lo=True, open_hi=True),
+        "max_joint_angle_rad": Bound(0.0, math.pi / 2, open_lo=True, open_hi=True),
+    }
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], where: str = "kinematics") -> KinematicsParams:
+        """Validated parameters; ``layout`` one of LAYOUTS, ``corner_wheels`` four distinct names."""
+        if not isinstance(data, Mapping):
+            raise ParameterError(f"{where}: expected a mapping, got {data!r}")
+        data = dict(data)
+        layout = data.pop("layout", cls.layout)
+        if layout not in LAYOUTS:
+            raise ParameterError(f"{where}.layout: {layout!r} is not one of {', '.join(LAYOUTS)}")
+        corners = data.pop("corner_wheels", cls.corner_wheels)
+        if (not isinstance(corners, (list, tuple)) or len(corners) != 4 or len(set(corners)) != 4
+                or not all(isinstance(c, str) for c in corners)):
+            raise ParameterError(f"{where}.corner_wheels: expected four distinct wheel names "
+                                 f"(front-left, front-right, rear-left, rear-right), got {corners!r}")
+        numbers = _build(_KinematicNumbers, data, where, cls.BOUNDS)
+        return cls(layout=layout, corner_wheels=tuple(corners),
+                   **{f.name: getattr(numbers, f.name) for f in fields(_KinematicNumbers)})
+
+
+@dataclass(frozen=True)
+class _KinematicNumbers:
+    """The numeric fields of KinematicsParams (validated by ``_build``)."""
+
+    wheelbase_m: float = KinematicsParams.wheelbase_m
+    track_front_m: float = KinematicsParams.track_front_m
+    track_rear_m: float = KinematicsParams.track_rear_m
+    front_length_m: float = KinematicsParams.front_length_m
+    rear_length_m: float = KinematicsParams.rear_length_m
+    max_wheel_speed_m_s: float = KinematicsParams.max_wheel_speed_m_s
+    max_steering_angle_rad: float = KinematicsParams.max_steering_angle_rad
+    max_joint_angle_rad: float = KinematicsParams.max_joint_angle_rad
+
+
+@dataclass(frozen=True)
+class OdometryParams(Validated):
+    """Wheel-odometry uncertainty (hydrodrive_ros.kinematics.odometry).
+
+    speed_sigma_fraction: standard deviation of a wheel's travel per tick relative to the travel
+    (eq. 3's k_noise is 0.039 per 0.1 s sample); gap_sigma_fraction: standard deviation of the
+    travel the model attributes to an open sensor gap, relative to that travel (1.0 = unknown,
+    used when the gap correction is off); gap_floor_m_s: speed uncertainty of a wheel while its
+    gap is open, whatever the model says (m/s).
+    """
+
+    speed_sigma_fraction: float = 0.039
+    gap_sigma_fraction: float = 0.3
+    gap_floor_m_s: float = 0.05
+
+    BOUNDS: ClassVar[dict[str, Bound]] = {
+        "speed_sigma_fraction": Bound(0.0, 1.0),
+        "gap_sigma_fraction": Bound(0.0, 1.0),
+        "gap_floor_m_s": Bound(0.0, 10.0),
+    }
+
+
+def load_kinematics(path: str | Path = DEFAULT_CONFIG) -> tuple[KinematicsParams, OdometryParams]:
+    """The ``kinematics`` and ``odometry`` sections of the shared ``/**`` parameters."""
+    document = read_yaml(path)
+    section = shared_section(document) if isinstance(document, Mapping) else {}
+    return (KinematicsParams.from_mapping(section.get("kinematics", {}), f"{path}:kinematics"),
+            OdometryParams.from_mapping(section.get("odometry", {}), f"{path}:odometry"))

@@ -1,0 +1,191 @@
+"""Wheel odometry: pose from signed wheel speeds, with the travel hidden in the sensor gap added back.
+
+Each tick of ``dt`` s every wheel i contributes its travel d_i = s_i dt (signed speed estimate,
+m/s). While its sensor gap is open the encoder cannot see the wheel move (after a reversal the
+plate stands still for ~0.7 m of travel, Table 1's backlash), so the travel the model attributes
+to the open gap is added back (``GapCorrection``), at most one backlash per gap episode. The body
+displacement is the least-squares solution of the layout's rolling equations (layouts.py) for
+d_i; the pose integrates it at the mid-tick heading:
+
+    yaw_m = yaw + dpsi / 2,  x += cos(yaw_m) dx - sin(yaw_m) dy,  y += sin(yaw_m) dx + cos(yaw_m) dy
+
+The covariance follows the same linearisation, P <- F P F^T + G Q G^T, where Q is the
+displacement covariance A^+ diag(q_i) A^+T of the wheel travel variances
+
+    q_i = (speed_sigma_fraction |d_i|)^2 + [gap open] ((gap_sigma * gap travel_i)^2 + (gap_floor dt)^2),
+
+gap_sigma = gap_sigma_fraction with the correction, 1 without it: the covariance grows faster
+while a wheel's gap is open.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hydrodrive_ros.kinematics.layouts import Layout, Twist, rolling_matrix
+from hydrodrive_ros.parameters import OdometryParams
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    """Planar pose of base_link in the odom frame: x, y (m), yaw (rad, wrapped to (-pi, pi])."""
+
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+
+
+def wrap_angle(angle: float) -> float:
+    """Angle in (-pi, pi]."""
+    return -((-angle + math.pi) % (2.0 * math.pi) - math.pi)
+
+
+def integrate(pose: Pose2D, dx: float, dy: float, dyaw: float) -> tuple[Pose2D, np.ndarray]:
+    """Pose after a body-frame displacement (m, m, rad) at the mid-tick heading; also F (3x3) and G (3x3)."""
+    mid = pose.yaw + 0.5 * dyaw
+    c, s = math.cos(mid), math.sin(mid)
+    wx, wy = c * dx - s * dy, s * dx + c * dy
+    jac = np.array([[1.0, 0.0, -wy], [0.0, 1.0, wx], [0.0, 0.0, 1.0]])
+    return Pose2D(pose.x + wx, pose.y + wy, wrap_angle(pose.yaw + dyaw)), jac
+
+
+def rotation(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+@dataclass(frozen=True)
+class GapReading:
+    """Per wheel: is the sensor gap open, and the model travel since it opened (m, >= 0)."""
+
+    open: np.ndarray
+    travel_m: np.ndarray
+
+
+def gap_from_beta(beta: np.ndarray, backlash: np.ndarray) -> GapReading:
+    """Fallback when the controller reports no gap state: eq. 4's beta <= 1 is 'may be open', and
+    beta * backlash is the model travel since the setpoint changed sign."""
+    beta = np.nan_to_num(np.asarray(beta, dtype=float), nan=0.0, posinf=np.inf)
+    travel = np.where(np.isfinite(beta), beta * np.asarray(backlash, dtype=float), 0.0)
+    return GapReading(open=beta <= 1.0, travel_m=travel)
+
+
+@dataclass(frozen=True)
+class GapStep:
+    """What the correction did this tick: signed travel added (m) and the model travel the encoder
+    could not see (m, unsigned, for the covariance)."""
+
+    added_m: np.ndarray
+    hidden_m: np.ndarray
+
+
+class GapCorrection:
+    """Adds back the travel of wheels whose encoder is blind in the open gap.
+
+    A wheel is blind while its gap is open, its encoder reads no travel and it is commanded to move
+    (direction +-1). Its model travel increments are added in the commanded direction, up to the
+    gap the wheel can have crossed in this episode: one backlash after travel in the other direction,
+    half of one when no travel was seen yet (sensor anywhere in the gap: the expected value), none
+    when the wheel last moved the same way (the gap is closed on that side).
+    """
+
+    def __init__(self, backlash: np.ndarray) -> None:
+        self.alpha = np.asarray(backlash, dtype=float)
+        n = len(self.alpha)
+        self.seen = np.zeros(n)  # sign of the last travel the encoder saw
+        self.added = np.zeros(n)  # m added in the current gap episode
+        self.last_travel = np.zeros(n)
+        self.was_open = np.zeros(n, dtype=bool)
+
+    def step(self, speed: np.ndarray, gap: GapReading, direction: np.ndarray) -> GapStep:
+        speed = np.asarray(speed, dtype=float)
+        direction = np.sign(np.asarray(direction, dtype=float))
+        is_open, travel = np.asarray(gap.open, dtype=bool), np.asarray(gap.travel_m, dtype=float)
+        new = is_open & (~self.was_open | (travel < self.last_travel - 1e-12))
+        self.added = np.where(new, 0.0, self.added)
+        previous = np.where(new, 0.0, self.last_travel)
+        increment = np.where(is_open, np.maximum(travel - previous, 0.0), 0.0)
+        blind = is_open & ~(np.abs(np.nan_to_num(speed)) > 0.0) & (direction != 0.0)
+        cap = np.where(self.seen == -direction, self.alpha, np.where(self.seen == 0.0, 0.5 * self.alpha, 0.0))
+        add = np.where(blind, np.clip(np.minimum(increment, cap - self.added), 0.0, None), 0.0)
+        self.added = self.added + add
+        moving = np.isfinite(speed) & (np.abs(speed) > 0.0)
+        self.seen = np.where(moving, np.sign(speed), self.seen)
+        self.last_travel, self.was_open = travel.copy(), is_open.copy()
+        return GapStep(direction * add, np.where(blind, increment, 0.0))
+
+
+@dataclass
+class OdometryState:
+    """Pose, its covariance (3x3: x, y, yaw), the body twist of the last tick and its covariance,
+    the path length (m) and the travel the gap correction added so far (m, summed over wheels)."""
+
+    pose: Pose2D = field(default_factory=Pose2D)
+    covariance: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    twist: Twist = field(default_factory=Twist)
+    twist_covariance: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    distance_m: float = 0.0
+    gap_added_m: float = 0.0
+
+
+class WheelOdometry:
+    """Dead reckoning for ``layout`` from signed wheel speeds; ``correct_gap=False`` integrates the
+    encoder alone (what the correction buys: compare the two)."""
+
+    def __init__(self, layout: Layout, params: OdometryParams, backlash: np.ndarray, correct_gap: bool = True):
+        self.layout, self.params, self.correct_gap = layout, params, correct_gap
+        self.gap = GapCorrection(backlash)
+        self.state = OdometryState()
+
+    def reset(self, pose: Pose2D | None = None) -> None:
+        self.gap = GapCorrection(self.gap.alpha)
+        self.state = OdometryState(pose=pose or Pose2D())
+
+    def update(self, speeds: np.ndarray, steering: np.ndarray, dt: float, gap: GapReading | None = None,
+               direction: np.ndarray | None = None) -> OdometryState:
+        """One tick: speeds (m/s, NaN = no data, that wheel is left out), steering (rad), dt (s)."""
+        speeds = np.asarray(speeds, dtype=float)
+        n = len(speeds)
+        if gap is None:
+            gap = GapReading(np.zeros(n, dtype=bool), np.zeros(n))
+        step = self.gap.step(speeds, gap, np.zeros(n) if direction is None else direction)
+        travel = np.nan_to_num(speeds) * dt + (step.added_m if self.correct_gap else 0.0)
+        sigma_gap = self.params.gap_sigma_fraction if self.correct_gap else 1.0
+        q = (self.params.speed_sigma_fraction * travel) ** 2 + np.where(
+            gap.open, (sigma_gap * step.hidden_m) ** 2 + (self.params.gap_floor_m_s * dt) ** 2, 0.0)
+        known = np.isfinite(speeds)
+        displacement, cov = _displacement(self.layout, steering, travel, q, known)
+        s = self.state
+        pose, jac = integrate(s.pose, *displacement)
+        g = rotation(s.pose.yaw + 0.5 * displacement[2])
+        s.covariance = jac @ s.covariance @ jac.T + g @ cov @ g.T
+        s.pose = pose
+        s.twist = Twist(*(displacement / dt)) if dt > 0 else Twist()
+        s.twist_covariance = cov / dt**2 if dt > 0 else cov
+        s.distance_m += math.hypot(displacement[0], displacement[1])
+        s.gap_added_m += float(np.sum(np.abs(step.added_m))) if self.correct_gap else 0.0
+        return s
+
+
+def _displacement(layout: Layout, steering: np.ndarray, travel: np.ndarray, q: np.ndarray,
+                  known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares body displacement (dx, dy, dyaw) from wheel travel (m) and its covariance."""
+    if not known.any():
+        return np.zeros(3), np.zeros((3, 3))
+    a = rolling_matrix(layout.rigid(np.asarray(steering, dtype=float)))
+    rows = np.concatenate([known, known])  # the rolling and the no-side-slip row of each wheel with data
+    pinv = np.linalg.pinv(a[rows])
+    m = int(known.sum())
+    along = pinv[:, :m]
+    displacement = along @ travel[known]
+    cov = along @ np.diag(q[known]) @ along.T
+    return displacement, cov
+
+
+def true_pose_step(layout: Layout, pose: Pose2D, speeds: np.ndarray, steering: np.ndarray, dt: float) -> Pose2D:
+    """The ground-truth pose after ``dt`` s at true signed wheel speeds (m/s), as plant_sim integrates it."""
+    twist = layout.inverse(np.asarray(speeds, dtype=float), steering)
+    return integrate(pose, twist.vx * dt, twist.vy * dt, twist.wz * dt)[0]

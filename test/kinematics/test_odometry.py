@@ -1,0 +1,139 @@
+"""Wheel odometry: integration by hand, covariance growth while a gap is open, the gap-travel correction."""
+
+import math
+
+import numpy as np
+import pytest
+
+from hydrodrive_ros.kinematics.layouts import FourWheelSteering, Twist
+from hydrodrive_ros.kinematics.odometry import (
+    GapCorrection,
+    GapReading,
+    Pose2D,
+    WheelOdometry,
+    gap_from_beta,
+    true_pose_step,
+    wrap_angle,
+)
+from hydrodrive_ros.parameters import KinematicsParams, OdometryParams
+
+LAYOUT = FourWheelSteering(KinematicsParams())
+ALPHA = np.array([0.7, 0.7, 0.7, 0.7])
+DT = 0.1
+CLOSED = GapReading(np.zeros(4, dtype=bool), np.zeros(4))
+
+
+def odometry(correct_gap=True, params=OdometryParams()):
+    return WheelOdometry(LAYOUT, params, ALPHA, correct_gap)
+
+
+def test_straight_run_by_hand():
+    odo = odometry()
+    for _ in range(50):
+        state = odo.update(np.full(4, 2.0), np.zeros(4), DT, CLOSED, np.ones(4))
+    assert (state.pose.x, state.pose.y, state.pose.yaw) == pytest.approx((10.0, 0.0, 0.0))
+    assert state.distance_m == pytest.approx(10.0)
+    assert state.twist.vx == pytest.approx(2.0)
+    assert state.covariance[0, 0] > 0.0
+
+
+def test_full_circle_returns_to_the_start():
+    cmd = LAYOUT.forward(Twist(1.0, 0.0, 0.2))
+    odo = odometry()
+    steps = 3000
+    dt = 2 * math.pi / 0.2 / steps
+    for _ in range(steps):
+        state = odo.update(cmd.speeds, cmd.steering, dt, CLOSED, np.ones(4))
+    assert math.hypot(state.pose.x, state.pose.y) < 1e-6
+    assert state.distance_m == pytest.approx(2 * math.pi * 5.0, rel=1e-4)
+    pose = Pose2D()
+    for _ in range(steps // 4):
+        pose = true_pose_step(LAYOUT, pose, cmd.speeds, cmd.steering, dt)
+    assert (pose.x, pose.y, pose.yaw) == pytest.approx((5.0, 5.0, math.pi / 2), abs=1e-6)  # quarter circle
+
+
+def test_stale_wheel_left_out():
+    odo = odometry()
+    state = odo.update(np.array([2.0, 2.0, np.nan, 2.0]), np.zeros(4), DT, CLOSED, np.ones(4))
+    assert state.pose.x == pytest.approx(0.2)
+
+
+def reversal(odo, gap_open_ticks=8, model_step=0.1):
+    """1 m/s forward for 2 s, then a reversal: encoder blind while the model travels 0.1 m per tick
+    and the gap is reported open for ``gap_open_ticks``, then -1 m/s for 2 s. True travel: 2 - 0.7 - 2."""
+    ones = np.ones(4)
+    for _ in range(20):
+        odo.update(ones, np.zeros(4), DT, CLOSED, ones)
+    travel = 0.0
+    for _ in range(gap_open_ticks):
+        travel += model_step
+        odo.update(np.zeros(4), np.zeros(4), DT, GapReading(np.ones(4, dtype=bool), np.full(4, travel)), -ones)
+    for _ in range(20):
+        state = odo.update(-ones, np.zeros(4), DT, CLOSED, -ones)
+    return state
+
+
+def test_gap_travel_added_back_on_a_reversal():
+    corrected, raw = reversal(odometry(True)), reversal(odometry(False))
+    assert corrected.pose.x == pytest.approx(2.0 - 0.7 - 2.0)  # 0.8 m model travel, capped at the 0.7 m gap
+    assert raw.pose.x == pytest.approx(2.0 - 2.0)  # the encoder alone loses the gap
+    assert corrected.gap_added_m == pytest.approx(4 * 0.7)
+
+
+def test_gap_travel_below_the_backlash_added_in_full():
+    state = reversal(odometry(True), gap_open_ticks=5)
+    assert state.pose.x == pytest.approx(2.0 - 0.5 - 2.0)
+
+
+def test_covariance_grows_while_the_gap_is_open():
+    ones = np.ones(4)
+    growth = {}
+    for label, gap in (("closed", CLOSED), ("open", GapReading(np.ones(4, dtype=bool), np.zeros(4)))):
+        odo = odometry()
+        for k in range(10):
+            travel = np.full(4, 0.1 * (k + 1))
+            reading = gap if label == "closed" else GapReading(gap.open, travel)
+            speeds = ones if label == "closed" else np.zeros(4)  # open gap: the encoder sees nothing
+            state = odo.update(speeds, np.zeros(4), DT, reading, ones)
+        growth[label] = state.covariance[0, 0]
+    assert growth["open"] > 4 * growth["closed"]
+
+
+def test_uncorrected_covariance_grows_faster_than_corrected():
+    variances = [reversal(odometry(flag)).covariance[0, 0] for flag in (True, False)]
+    assert variances[1] > variances[0]
+
+
+def test_same_direction_restart_adds_nothing():
+    corr = GapCorrection(ALPHA)
+    ones = np.ones(4)
+    corr.step(ones, CLOSED, ones)  # the encoder saw forward travel
+    step = corr.step(np.zeros(4), GapReading(np.ones(4, dtype=bool), np.full(4, 0.3)), ones)
+    assert step.added_m == pytest.approx([0.0] * 4)
+
+
+def test_unknown_start_adds_half_a_gap_at_most():
+    corr = GapCorrection(ALPHA)
+    step = corr.step(np.zeros(4), GapReading(np.ones(4, dtype=bool), np.full(4, 1.0)), np.ones(4))
+    assert step.added_m == pytest.approx([0.35] * 4)
+
+
+def test_pulses_back_stop_the_correction():
+    corr = GapCorrection(ALPHA)
+    ones = np.ones(4)
+    corr.step(ones, CLOSED, ones)
+    opened = np.ones(4, dtype=bool)
+    first = corr.step(np.zeros(4), GapReading(opened, np.full(4, 0.2)), -ones)
+    second = corr.step(-ones, GapReading(opened, np.full(4, 0.4)), -ones)  # encoder sees travel again
+    assert first.added_m == pytest.approx([-0.2] * 4) and second.added_m == pytest.approx([0.0] * 4)
+
+
+def test_gap_from_beta_fallback():
+    reading = gap_from_beta(np.array([0.5, 1.0, 1.5, np.inf]), ALPHA)
+    assert list(reading.open) == [True, True, False, False]
+    assert reading.travel_m[:3] == pytest.approx([0.35, 0.7, 1.05])
+
+
+def test_wrap_angle():
+    assert wrap_angle(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
+    assert wrap_angle(math.pi) == pytest.approx(math.pi)
