@@ -23,8 +23,8 @@ DT = 0.1
 CLOSED = GapReading(np.zeros(4, dtype=bool), np.zeros(4))
 
 
-def odometry(correct_gap=True, params=OdometryParams()):
-    return WheelOdometry(LAYOUT, params, ALPHA, correct_gap)
+def odometry(correct_gap=True):
+    return WheelOdometry(LAYOUT, OdometryParams(), ALPHA, correct_gap)
 
 
 def test_straight_run_by_hand():
