@@ -27,6 +27,7 @@ setup(
             "can_bridge = hydrodrive_ros.nodes.can_bridge:main",
             "controller = hydrodrive_ros.nodes.controller:main",
             "plant_sim = hydrodrive_ros.nodes.plant_sim:main",
+            "twist_to_wheels = hydrodrive_ros.nodes.twist_to_wheels:main",
             "hydrodrive = hydrodrive_ros.cli:main",
         ],
     },

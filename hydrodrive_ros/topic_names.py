@@ -6,6 +6,12 @@ The QoS profiles live in hydrodrive_ros.nodes.topics, which re-exports these nam
 |---|---|---|---|
 | /hydrodrive/setpoint | sensor_msgs/JointState | reliable, depth 10 | name[i] = wheel, velocity[i] = setpoint m/s |
 | /hydrodrive/<wheel>/setpoint | std_msgs/Float64 | reliable, depth 10 | setpoint of one wheel, m/s |
+| /cmd_vel | geometry_msgs/Twist | reliable, depth 10 | body twist for twist_to_wheels: linear.x, linear.y m/s, angular.z rad/s (base_link) |
+| /hydrodrive/cmd_vel_setpoint | sensor_msgs/JointState | reliable, depth 10 | twist_to_wheels: name[i] = wheel, velocity[i] = kinematic wheel speed m/s; the per-wheel setpoint topics win over it |
+| /hydrodrive/steering_setpoint | sensor_msgs/JointState | reliable, depth 10 | twist_to_wheels: name[i] = steering joint (<wheel>_steering or articulation), position[i] = angle rad |
+| /odom | nav_msgs/Odometry | reliable, depth 10 | twist_to_wheels: wheel odometry (frames odom -> base_link), pose and twist covariance |
+| /hydrodrive/odom_uncorrected | nav_msgs/Odometry | reliable, depth 10 | twist_to_wheels: the same odometry without the sensor-gap correction (for comparison) |
+| /hydrodrive/true_pose | nav_msgs/Odometry | reliable, depth 10 | plant_sim only: true pose from the true wheel speeds and the steering setpoint |
 | /hydrodrive/measured_speed | sensor_msgs/JointState | sensor data | velocity[i] = unsigned encoder speed m/s; stamp = bus time of the frame |
 | /hydrodrive/engine_speed | sensor_msgs/JointState | sensor data | name ["engine"], velocity [rev/s]; NaN = no valid engine speed (J1939 error / not available) |
 | /hydrodrive/pump_command | sensor_msgs/JointState | reliable, depth 10 | effort[i] = pump command u in [-1, 1] |
@@ -17,8 +23,9 @@ The QoS profiles live in hydrodrive_ros.nodes.topics, which re-exports these nam
 
 from __future__ import annotations
 
-__all__ = ["BUS_HEALTH", "DIAGNOSTICS", "ENGINE_JOINT", "ENGINE_SPEED", "MEASURED_SPEED", "NAMESPACE",
-           "PUMP_COMMAND", "SETPOINT", "TRUE_SPEED", "WHEEL_STATE", "wheel_setpoint"]
+__all__ = ["BUS_HEALTH", "CMD_VEL", "CMD_VEL_SETPOINT", "DIAGNOSTICS", "ENGINE_JOINT", "ENGINE_SPEED", "MEASURED_SPEED", "NAMESPACE",
+           "ODOM", "ODOM_UNCORRECTED", "PUMP_COMMAND", "SETPOINT", "STEERING_SETPOINT", "TRUE_POSE", "TRUE_SPEED",
+           "WHEEL_STATE", "wheel_setpoint"]
 
 NAMESPACE = "/hydrodrive"
 SETPOINT = f"{NAMESPACE}/setpoint"
@@ -28,6 +35,12 @@ PUMP_COMMAND = f"{NAMESPACE}/pump_command"
 WHEEL_STATE = f"{NAMESPACE}/wheel_state"
 BUS_HEALTH = f"{NAMESPACE}/bus_health"
 TRUE_SPEED = f"{NAMESPACE}/true_speed"
+CMD_VEL = "/cmd_vel"
+CMD_VEL_SETPOINT = f"{NAMESPACE}/cmd_vel_setpoint"
+STEERING_SETPOINT = f"{NAMESPACE}/steering_setpoint"
+ODOM = "/odom"
+ODOM_UNCORRECTED = f"{NAMESPACE}/odom_uncorrected"
+TRUE_POSE = f"{NAMESPACE}/true_pose"
 DIAGNOSTICS = "/diagnostics"
 ENGINE_JOINT = "engine"
 

@@ -87,6 +87,11 @@ class SetpointGuard:
         self.received_at = np.full(self.n, -math.inf)
         self.last_step: float | None = None
 
+    def expire(self, now: float) -> None:
+        """Treat every wheel as timed out from ``now`` (s): its target ramps to 0 at timeout_decel
+        until a new setpoint for it arrives (used when the setpoint source changes)."""
+        self.received_at = np.minimum(self.received_at, now - self.params.setpoint_timeout - 1e-9)
+
     def offer(self, wheel: int, value: float, now: float) -> SetpointEvent:
         """A setpoint value (m/s) for wheel index ``wheel`` arrived at time ``now`` (s)."""
         value = float(value)

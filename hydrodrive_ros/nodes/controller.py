@@ -39,6 +39,7 @@ from hydrodrive_ros.loop.control_loop import (
     parameter_specs,
 )
 from hydrodrive_ros.loop.input_health import data_time
+from hydrodrive_ros.loop.setpoint_source import SetpointSource, Source
 from hydrodrive_ros.nodes import topics
 from hydrodrive_ros.nodes.runner import run_node
 from hydrodrive_ros.parameters import DEFAULT_CONFIG, ParameterError, SystemConfig, load_system
@@ -106,6 +107,10 @@ class ControllerNode(Node):
         self.state_pub = self.create_publisher(DiagnosticArray, topics.WHEEL_STATE, topics.STATE_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.STATE_QOS)
         self.create_subscription(JointState, topics.SETPOINT, self._on_setpoints, topics.COMMANDS_QOS)
+        # /cmd_vel's wheel speeds (twist_to_wheels); the per-wheel topics win, see loop/setpoint_source.
+        self.source = SetpointSource(self.config.settings.guard.setpoint_timeout)
+        self.create_subscription(JointState, topics.CMD_VEL_SETPOINT,
+                                 lambda msg: self._on_setpoints(msg, Source.CMD_VEL), topics.COMMANDS_QOS)
         for wheel in self.loop.names:
             self.create_subscription(Float64, topics.wheel_setpoint(wheel),
                                      lambda msg, w=wheel: self._on_wheel_setpoint(w, msg), topics.COMMANDS_QOS)
@@ -164,8 +169,17 @@ class ControllerNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _on_setpoints(self, msg: JointState) -> None:
+    def _admit(self, source: Source, now: float) -> bool:
+        """Source priority (loop/setpoint_source): False drops the message; a change of source expires the targets."""
+        admission = self.source.admit(source, now)
+        if admission.switched:
+            self.loop.guard.expire(now)
+        return admission.accepted
+
+    def _on_setpoints(self, msg: JointState, source: Source = Source.WHEELS) -> None:
         now = self._now()
+        if not self._admit(source, now):
+            return
         if len(msg.velocity) != len(msg.name):
             self.loop.note_malformed(f"setpoint message with {len(msg.name)} names but {len(msg.velocity)} velocities",
                                      now)
@@ -174,7 +188,9 @@ class ControllerNode(Node):
             self.loop.offer_setpoint(name, value, now)
 
     def _on_wheel_setpoint(self, wheel: str, msg: Float64) -> None:
-        self.loop.offer_setpoint(wheel, msg.data, self._now())
+        now = self._now()
+        if self._admit(Source.WHEELS, now):
+            self.loop.offer_setpoint(wheel, msg.data, now)
 
     def _stamp_time(self, msg: JointState) -> float:
         stamp = Time.from_msg(msg.header.stamp).nanoseconds * 1e-9
@@ -206,7 +222,8 @@ class ControllerNode(Node):
         result = self.loop.tick(now)
         self._publish_command(result.u, stamp)
         self._publish_state(result, stamp)
-        statuses = self.loop.statuses(result, self._prefix)
+        self.source.hold_s = self.config.settings.guard.setpoint_timeout
+        statuses = [*self.loop.statuses(result, self._prefix), self.source.status(now, self._prefix)]
         if self._throttle.due(now, statuses, self.config.settings.diagnostics_period):
             self._publish_diagnostics(statuses, stamp)
         self._log_changes(statuses)

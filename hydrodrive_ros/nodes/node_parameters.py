@@ -23,10 +23,14 @@ from rclpy.parameter import Parameter
 
 from hydrodrive_ros.can.can_map import CanMapConfig, package_file
 from hydrodrive_ros.parameters import (
+    LAYOUTS,
     EncoderParams,
+    KinematicsParams,
+    OdometryParams,
     ParameterError,
     SystemConfig,
     WheelParams,
+    load_kinematics,
     load_system,
     system_from_mapping,
 )
@@ -176,3 +180,26 @@ def declare_can_map(node: Node, n_wheels: int) -> CanMapConfig:
             raise ParameterError(f"parameter can_map.{key}: {len(values[key])} names "
                                  f"for {n_wheels} wheels")
     return CanMapConfig(**values)
+
+
+def declare_kinematics(node: Node) -> tuple[KinematicsParams, OdometryParams]:
+    """Declare the shared ``kinematics.*`` (layout, geometry, limits) and ``odometry.*`` parameters."""
+    kin, odo = load_kinematics(package_file("config", "hydrodrive.yaml"))
+    specs = [Spec("kinematics.layout", kin.layout, "vehicle layout", choices=LAYOUTS, read_only=True),
+             Spec("kinematics.corner_wheels", list(kin.corner_wheels),
+                  "wheels at front-left, front-right, rear-left, rear-right", read_only=True)]
+    for name, bound in KinematicsParams.BOUNDS.items():
+        specs.append(Spec(f"kinematics.{name}", float(getattr(kin, name)), f"kinematics {name.replace('_', ' ')}",
+                          bound.lo, bound.hi, read_only=True))
+    for name, bound in OdometryParams.BOUNDS.items():
+        specs.append(Spec(f"odometry.{name}", float(getattr(odo, name)), f"odometry {name.replace('_', ' ')}",
+                          bound.lo, bound.hi, read_only=True))
+    values = declare(node, specs)
+    try:
+        kinematics = KinematicsParams.from_mapping(
+            {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("kinematics.")}, "kinematics")
+        odometry = OdometryParams.from_mapping(
+            {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("odometry.")}, "odometry")
+    except ParameterError as exc:
+        raise ParameterError(f"parameter {exc}") from None
+    return kinematics, odometry

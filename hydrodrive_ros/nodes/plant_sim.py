@@ -9,7 +9,9 @@ checksum, length or alive counter), and it emits the encoder frames (``encoder_r
 EEC1 (``eec1_rate`` Hz) with the pump-ECU sample time in simulation time.
 
 The true signed wheel speeds (velocity, m/s), positions (m) and the commands the pump ECU
-applies (effort, u) go to topics.TRUE_SPEED at the encoder rate. Hidden effects (``effects.*``)
+applies (effort, u) go to topics.TRUE_SPEED at the encoder rate, and the true pose (the true wheel
+speeds through the kinematics of config/hydrodrive.yaml every internal step, the steering taken to
+follow topics.STEERING_SETPOINT) as nav_msgs/Odometry to topics.TRUE_POSE. Hidden effects (``effects.*``)
 and fault modes (``engine_speed_mode``, ``encoder_mode``) are parameters; effects, engine and
 fault modes can be changed at run time.
 """
@@ -24,8 +26,10 @@ import time
 from typing import Any
 
 import can
+import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -37,9 +41,18 @@ from hydrodrive_ros.can.bus_stats import BusStats
 from hydrodrive_ros.can.can_map import CanMap
 from hydrodrive_ros.can.connection import BusConnection, BusFactory, make_bus_factory
 from hydrodrive_ros.can.tractor import ENCODER_MODES, ENGINE_MODES, MAX_RPM, EngineProfile, TractorSim
+from hydrodrive_ros.kinematics.layouts import make_layout
+from hydrodrive_ros.kinematics.odometry import Pose2D, true_pose_step
 from hydrodrive_ros.nodes import topics
 from hydrodrive_ros.nodes.can_bridge import INTERFACES
-from hydrodrive_ros.nodes.node_parameters import Spec, check_changes, declare, declare_can_map, declare_system
+from hydrodrive_ros.nodes.node_parameters import (
+    Spec,
+    check_changes,
+    declare,
+    declare_can_map,
+    declare_kinematics,
+    declare_system,
+)
 from hydrodrive_ros.nodes.runner import run_node
 from hydrodrive_ros.parameters import ParameterError, PlantEffects
 from hydrodrive_ros.plant.wheel_plant import Plant
@@ -130,6 +143,12 @@ class PlantSimNode(Node):
         self.hardware_id = f"{self.p['interface']}:{self.p['channel']}"
         self.connection = BusConnection(factory, self.stats, on_state=self._on_bus_state, owns_bus=owns)
         self.pub_true = self.create_publisher(JointState, TRUE_SPEED, topics.MEASUREMENTS_QOS)
+        # True pose: the true wheel speeds through the kinematics, steering assumed to follow its setpoint.
+        self.layout = make_layout(declare_kinematics(self)[0])
+        self._corner = [self.wheel_names.index(w) for w in self.layout.wheel_names]
+        self.true_pose, self._steering = Pose2D(), np.zeros(len(self.layout.steering_names))
+        self.pub_pose = self.create_publisher(Odometry, topics.TRUE_POSE, topics.STATE_QOS)
+        self.create_subscription(JointState, topics.STEERING_SETPOINT, self._on_steering, topics.COMMANDS_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.STATE_QOS)
         self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS) if self.p["publish_clock"] else None
         self.create_timer(self.p["diagnostics_period"], self._publish_diagnostics)
@@ -191,12 +210,27 @@ class PlantSimNode(Node):
             encoder_due = self.sim.steps % self.sim.encoder_every == 0
         for frame in frames:
             self.connection.send(frame)
+        self.true_pose = true_pose_step(self.layout, self.true_pose, self.sim.trace.speed[self._corner],
+                                        self._steering, self.sim.dt)
         stamp = None
         if self.pub_clock is not None:
             stamp = Time(nanoseconds=round(self.sim.t * 1e9)).to_msg()
             self.pub_clock.publish(Clock(clock=stamp))
         if encoder_due:
             self._publish_true_speed(stamp)
+
+    def _on_steering(self, msg: JointState) -> None:
+        index = {n: i for i, n in enumerate(msg.name)}
+        if all(n in index for n in self.layout.steering_names) and len(msg.position) == len(msg.name):
+            self._steering = np.array([msg.position[index[n]] for n in self.layout.steering_names])
+
+    def _publish_true_pose(self, stamp) -> None:
+        msg = Odometry()
+        msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, "odom", "base_link"
+        pose = self.true_pose
+        msg.pose.pose.position.x, msg.pose.pose.position.y = pose.x, pose.y
+        msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = math.sin(pose.yaw / 2), math.cos(pose.yaw / 2)
+        self.pub_pose.publish(msg)
 
     def _publish_true_speed(self, stamp) -> None:
         msg = JointState()
@@ -206,6 +240,7 @@ class PlantSimNode(Node):
         msg.velocity = [float(x) for x in self.sim.trace.speed]
         msg.effort = [float(x) for x in self.sim.u]
         self.pub_true.publish(msg)
+        self._publish_true_pose(msg.header.stamp)
 
     def _run(self) -> None:
         """Pace ``step_once`` to wall time (scaled); slip rather than burst when far behind."""

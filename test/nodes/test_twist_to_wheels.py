@@ -1,0 +1,111 @@
+"""twist_to_wheels in-process: /cmd_vel in -> wheel setpoints and steering out; wheel state in -> /odom out.
+
+ROS domain 91 (this module's range is 90-91), loopback discovery only; run inside hd-isolated.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+
+from hydrodrive_ros.nodes import topics
+from hydrodrive_ros.nodes.twist_to_wheels import TwistToWheelsNode
+
+DOMAIN = 91
+WHEELS = ["wheel_1", "wheel_2", "wheel_3", "wheel_4"]
+
+
+class Rig:
+    def __init__(self, ctx) -> None:
+        self.node = rclpy.create_node("rig", context=ctx)
+        self.twist = TwistToWheelsNode(context=ctx)
+        self.executor = SingleThreadedExecutor(context=ctx)
+        self.executor.add_node(self.node)
+        self.executor.add_node(self.twist)
+        self.cmd = self.node.create_publisher(Twist, topics.CMD_VEL, topics.COMMANDS_QOS)
+        self.state = self.node.create_publisher(DiagnosticArray, topics.WHEEL_STATE, topics.STATE_QOS)
+        self.setpoints: list[JointState] = []
+        self.steering: list[JointState] = []
+        self.odom: list[Odometry] = []
+        self.node.create_subscription(JointState, topics.CMD_VEL_SETPOINT, self.setpoints.append, topics.COMMANDS_QOS)
+        self.node.create_subscription(JointState, topics.STEERING_SETPOINT, self.steering.append, topics.COMMANDS_QOS)
+        self.node.create_subscription(Odometry, topics.ODOM, self.odom.append, topics.STATE_QOS)
+
+    def spin(self, seconds: float, twist: Twist | None = None) -> None:
+        end = time.monotonic() + seconds
+        next_pub = 0.0
+        while time.monotonic() < end:
+            if twist is not None and time.monotonic() >= next_pub:
+                self.cmd.publish(twist)
+                next_pub = time.monotonic() + 0.05
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def wheel_state(self, t: float, speed: float) -> None:
+        msg = DiagnosticArray()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = int(t), int(round((t % 1) * 1e9))
+        for w in WHEELS:
+            msg.status.append(DiagnosticStatus(name=f"controller: {w}", values=[
+                KeyValue(key="speed_estimate", value=str(speed)), KeyValue(key="beta", value="5"),
+                KeyValue(key="setpoint", value=str(speed)), KeyValue(key="u", value="0.3")]))
+        self.state.publish(msg)
+
+    def close(self) -> None:
+        self.twist.destroy_node()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def rig(ctx):
+    r = Rig(ctx)
+    yield r
+    r.close()
+
+
+def test_cmd_vel_in_consistent_wheel_setpoints_and_steering_out(rig):
+    turn = Twist()
+    turn.linear.x, turn.angular.z = 1.0, 0.2  # R = 5 m about the centre of the four wheels
+    rig.spin(3.0, turn)
+    assert rig.setpoints and rig.steering
+    last = rig.setpoints[-1]
+    assert list(last.name) == WHEELS
+    inner, outer = 0.2 * math.hypot(1.4, 4.0), 0.2 * math.hypot(1.4, 6.0)
+    assert list(last.velocity) == pytest.approx([inner, outer, inner, outer], rel=1e-6)
+    assert list(rig.steering[-1].position) == pytest.approx(
+        [math.atan2(1.4, 4.0), math.atan2(1.4, 6.0), -math.atan2(1.4, 4.0), -math.atan2(1.4, 6.0)], rel=1e-6)
+    # acceleration limit: the first setpoints ramp up, they do not jump to the final values
+    assert rig.setpoints[0].velocity[1] < outer
+
+
+def test_nan_twist_rejected_and_silence_ramps_to_zero(rig):
+    go = Twist()
+    go.linear.x = 2.0
+    rig.spin(1.5, go)
+    bad = Twist()
+    bad.linear.x = math.nan
+    rig.spin(0.3, bad)
+    assert all(math.isfinite(v) for m in rig.setpoints for v in m.velocity)
+    held = rig.setpoints[-1].velocity[0]
+    assert held == pytest.approx(2.0)
+    rig.spin(1.5)  # nothing more: after setpoint_timeout 0.5 s the twist ramps to 0 at 1 m/s^2
+    assert rig.setpoints[-1].velocity[0] < 1.6
+
+
+def test_wheel_state_in_odometry_out(rig):
+    for k in range(21):
+        rig.wheel_state(100.0 + 0.1 * k, 2.0)
+        rig.spin(0.03)
+    rig.spin(0.3)
+    assert len(rig.odom) >= 15
+    last = rig.odom[-1]
+    assert (last.header.frame_id, last.child_frame_id) == ("odom", "base_link")
+    assert last.pose.pose.position.x == pytest.approx(2.0 * 0.1 * len(rig.odom), rel=1e-6)
+    assert last.twist.twist.linear.x == pytest.approx(2.0)
+    assert last.pose.covariance[0] > 0.0
