@@ -115,6 +115,7 @@ class PlantSimNode(Node):
         self.can_map = CanMap(declare_can_map(self, n))
         self.specs = {s.name: s for s in SPECS}
         self.p = declare(self, SPECS)
+        self.layout = make_layout(declare_kinematics(self)[0])
         if not self.p["publish_clock"] and self.p["time_scale"] != 1.0:
             raise ParameterError(f"parameter time_scale: {self.p['time_scale']} needs "
                                  "publish_clock: true (without /clock the simulation runs in real time)")
@@ -144,7 +145,6 @@ class PlantSimNode(Node):
         self.connection = BusConnection(factory, self.stats, on_state=self._on_bus_state, owns_bus=owns)
         self.pub_true = self.create_publisher(JointState, TRUE_SPEED, topics.MEASUREMENTS_QOS)
         # True pose: the true wheel speeds through the kinematics, steering assumed to follow its setpoint.
-        self.layout = make_layout(declare_kinematics(self)[0])
         self._corner = [self.wheel_names.index(w) for w in self.layout.wheel_names]
         self.true_pose, self._steering = Pose2D(), np.zeros(len(self.layout.steering_names))
         self.pub_pose = self.create_publisher(Odometry, topics.TRUE_POSE, topics.STATE_QOS)
