@@ -11,11 +11,10 @@ import rclpy
 from rclpy.context import Context
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
+from test_controller import WHEELS, Rig
 
 from hydrodrive_ros.nodes import topics
 from hydrodrive_ros.nodes.controller import ControllerNode
-
-from test_controller import WHEELS, Rig
 
 DOMAIN = 90
 
