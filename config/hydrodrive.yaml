@@ -39,10 +39,12 @@
       max_wheel_speed_m_s: 3.5      # beyond it the whole twist is scaled down (drive limit ~4 m/s at 1500 rpm)
       max_steering_angle_rad: 1.2   # |wheel steering angle| (four_wheel_steering wheels, ackermann front)
       max_joint_angle_rad: 0.7      # |articulation angle|
+      side_slip_weight: 100.0       # no-side-slip rows vs rolling rows in the twist fit (1: alike)
     odometry:
       speed_sigma_fraction: 0.039   # travel std per tick relative to the travel (eq. 3 k_noise)
       gap_sigma_fraction: 0.3       # std of the model travel added for an open sensor gap, relative
       gap_floor_m_s: 0.05           # wheel speed std while its gap is open, m/s
+      seen_speed_m_s: 0.06          # encoder sees travel above this (3 pulses of 1.88 mm per 0.1 s)
     can_map:                      # CAN map: DBC file and the names in it (see README "CAN map")
       dbc_file: ""                # empty: the package's config/hydrodrive.dbc
       engine_message: EEC1        # SAE J1939 EEC1, 0x0CF00400

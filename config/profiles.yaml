@@ -6,3 +6,83 @@ paper_ramp:
 paper_steps:
   kind: steps
   points: [[0, 0.0], [5, 1.0], [15, 2.0], [25, -1.0], [35, -2.0], [45, 1.0], [55, 0.0], [60, 0.0]]
+# Twist profiles for `./run demo --cmd-vel NAME` (driven through /cmd_vel): "twist" points are
+# [t (s), vx (m/s), vy (m/s), wz (rad/s)] in base_link, joined linearly.
+# field_pass: a straight run, a left headland U-turn (R 6 m), a straight run back, a right U-turn,
+# a reverse-and-forward at the row end, a three-point headland turn (forward left, reverse, forward
+# left: reversals at different headings) and an S-curve. 4 reversals, turns both ways, ~120 s.
+field_pass:
+  kind: twist
+  points:
+    - [0, 0.0, 0.0, 0.0]
+    - [2, 0.0, 0.0, 0.0]
+    - [4, 2.0, 0.0, 0.0]       # straight run
+    - [20, 2.0, 0.0, 0.0]
+    - [22, 1.5, 0.0, 0.25]     # left U-turn, R = 6 m
+    - [33, 1.5, 0.0, 0.25]
+    - [35, 2.0, 0.0, 0.0]      # straight back
+    - [47, 2.0, 0.0, 0.0]
+    - [49, 1.5, 0.0, -0.25]    # right U-turn
+    - [60, 1.5, 0.0, -0.25]
+    - [62, 0.0, 0.0, 0.0]
+    - [63, 0.0, 0.0, 0.0]
+    - [64.5, -1.0, 0.0, 0.0]   # reversal 1: back up at the row end
+    - [69, -1.0, 0.0, 0.0]
+    - [70.5, 0.0, 0.0, 0.0]
+    - [71.5, 0.0, 0.0, 0.0]
+    - [73, 1.2, 0.0, 0.3]      # reversal 2: three-point turn, forward left (R 4 m)
+    - [77, 1.2, 0.0, 0.3]
+    - [78.5, 0.0, 0.0, 0.0]
+    - [79.5, 0.0, 0.0, 0.0]
+    - [81, -1.0, 0.0, 0.25]    # reversal 3: reverse with opposite steer (heading keeps turning left)
+    - [85, -1.0, 0.0, 0.25]
+    - [86.5, 0.0, 0.0, 0.0]
+    - [87.5, 0.0, 0.0, 0.0]
+    - [89, 1.2, 0.0, 0.3]      # reversal 4: forward left again
+    - [93, 1.2, 0.0, 0.3]
+    - [95, 1.8, 0.0, 0.0]
+    - [99, 1.8, 0.0, 0.0]
+    - [101, 1.5, 0.0, 0.2]     # S-curve: left ...
+    - [107, 1.5, 0.0, 0.2]
+    - [109, 1.5, 0.0, -0.2]    # ... then right
+    - [115, 1.5, 0.0, -0.2]
+    - [117, 1.5, 0.0, 0.0]
+    - [118, 0.0, 0.0, 0.0]
+    - [120, 0.0, 0.0, 0.0]
+# orchard_rows (held out: not used while building the odometry): narrow rows, tighter turns
+# (R 4.5 m), a crab step (vy, four-wheel steering only), five reversals, slower straights.
+orchard_rows:
+  kind: twist
+  points:
+    - [0, 0.0, 0.0, 0.0]
+    - [2, 0.0, 0.0, 0.0]
+    - [4, 1.4, 0.0, 0.0]
+    - [18, 1.4, 0.0, 0.0]
+    - [19.5, 1.0, 0.0, -0.22]  # right U-turn, R 4.5 m
+    - [33, 1.0, 0.0, -0.22]
+    - [34.5, 1.4, 0.0, 0.0]
+    - [46, 1.4, 0.0, 0.0]
+    - [47.5, 0.8, 0.4, 0.0]    # crab step to the left
+    - [52, 0.8, 0.4, 0.0]
+    - [53.5, 0.0, 0.0, 0.0]
+    - [54.5, 0.0, 0.0, 0.0]
+    - [56, -0.8, 0.0, 0.0]     # reversal 1
+    - [60, -0.8, 0.0, 0.0]
+    - [61, 0.0, 0.0, 0.0]
+    - [62, 0.0, 0.0, 0.0]
+    - [63.5, 1.0, 0.0, 0.22]   # reversal 2: left U-turn
+    - [77, 1.0, 0.0, 0.22]
+    - [78, 0.0, 0.0, 0.0]
+    - [79, 0.0, 0.0, 0.0]
+    - [80.5, -0.9, 0.0, -0.15] # reversal 3, reversing in a curve
+    - [86, -0.9, 0.0, -0.15]
+    - [87, 0.0, 0.0, 0.0]
+    - [88, 0.0, 0.0, 0.0]
+    - [89.5, 1.4, 0.0, 0.0]    # reversal 4
+    - [98, 1.4, 0.0, 0.0]
+    - [99, 0.0, 0.0, 0.0]
+    - [100, 0.0, 0.0, 0.0]
+    - [101.5, -0.7, 0.0, 0.0]  # reversal 5
+    - [106, -0.7, 0.0, 0.0]
+    - [107, 0.0, 0.0, 0.0]
+    - [109, 0.0, 0.0, 0.0]

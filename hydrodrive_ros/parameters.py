@@ -302,7 +302,9 @@ class KinematicsParams:
     (base_link of four_wheel_steering at the centre of the four wheels). front_length_m /
     rear_length_m: joint to front / rear axle of the articulated frame (its track is track_front_m).
     Limits: max_wheel_speed_m_s (the whole twist is scaled down beyond it), max_steering_angle_rad
-    (|wheel angle|), max_joint_angle_rad (|articulation angle|).
+    (|wheel angle|), max_joint_angle_rad (|articulation angle|). side_slip_weight: weight of the
+    no-side-slip equations against the rolling ones when a body twist is fitted to wheel speeds
+    (odometry and plant_sim's true pose alike; see kinematics.layouts).
     """
 
     layout: str = "four_wheel_steering"
@@ -315,6 +317,7 @@ class KinematicsParams:
     max_wheel_speed_m_s: float = 3.5
     max_steering_angle_rad: float = 1.2
     max_joint_angle_rad: float = 0.7
+    side_slip_weight: float = 100.0
 
     BOUNDS: ClassVar[dict[str, Bound]] = {
         "wheelbase_m": Bound(0.0, 20.0, open_lo=True),
@@ -325,6 +328,7 @@ class KinematicsParams:
         "max_wheel_speed_m_s": Bound(0.0, 50.0, open_lo=True),
         "max_steering_angle_rad": Bound(0.0, math.pi / 2, open_lo=True, open_hi=True),
         "max_joint_angle_rad": Bound(0.0, math.pi / 2, open_lo=True, open_hi=True),
+        "side_slip_weight": Bound(0.0, 1e6, open_lo=True),
     }
 
     @classmethod
@@ -358,6 +362,7 @@ class _KinematicNumbers:
     max_wheel_speed_m_s: float = KinematicsParams.max_wheel_speed_m_s
     max_steering_angle_rad: float = KinematicsParams.max_steering_angle_rad
     max_joint_angle_rad: float = KinematicsParams.max_joint_angle_rad
+    side_slip_weight: float = KinematicsParams.side_slip_weight
 
 
 @dataclass(frozen=True)
@@ -368,17 +373,20 @@ class OdometryParams(Validated):
     (eq. 3's k_noise is 0.039 per 0.1 s sample); gap_sigma_fraction: standard deviation of the
     travel the model attributes to an open sensor gap, relative to that travel (1.0 = unknown,
     used when the gap correction is off); gap_floor_m_s: speed uncertainty of a wheel while its
-    gap is open, whatever the model says (m/s).
+    gap is open, whatever the model says (m/s); seen_speed_m_s: a wheel's encoder counts as seeing
+    travel above this speed (a few pulses per sample; below it the gap may still be open).
     """
 
     speed_sigma_fraction: float = 0.039
     gap_sigma_fraction: float = 0.3
     gap_floor_m_s: float = 0.05
+    seen_speed_m_s: float = 0.06
 
     BOUNDS: ClassVar[dict[str, Bound]] = {
         "speed_sigma_fraction": Bound(0.0, 1.0),
         "gap_sigma_fraction": Bound(0.0, 1.0),
         "gap_floor_m_s": Bound(0.0, 10.0),
+        "seen_speed_m_s": Bound(0.0, 10.0),
     }
 
 

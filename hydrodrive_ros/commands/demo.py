@@ -23,6 +23,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="'virtual' (python-can, all nodes in this process; default) or 'socketcan:vcan0' "
                              "(nodes as separate processes on a real SocketCAN channel)")
     parser.add_argument("--profile", default="paper_ramp_step", help="setpoint profile (default: %(default)s)")
+    parser.add_argument("--cmd-vel", metavar="PROFILE",
+                        help="drive a twist profile of config/profiles.yaml (e.g. field_pass) through /cmd_vel and "
+                             "twist_to_wheels instead of --profile; adds the odometry against plant_sim's true path")
     parser.add_argument("--duration", type=float, metavar="S", help="play only the first S seconds of the profile")
     parser.add_argument("--time-scale", type=float, default=2.0,
                         help="sim seconds per wall second published by plant_sim on /clock (default: %(default)s)")
@@ -52,6 +55,18 @@ def parse_plant_params(items: list[str]) -> dict[str, object]:
     return params
 
 
+def format_odometry(odo: dict) -> str:
+    """The odometry lines of a --cmd-vel demo."""
+    if "error" in odo:
+        return f"odometry: {odo['error']}"
+    raw = odo["uncorrected"]
+    return (f"odometry over {odo['distance_m']:.1f} m: position error {odo['position_error_m']:.3f} m "
+            f"({odo['position_error_percent']:.2f} %), heading error {odo['heading_error_deg']:.2f} deg; "
+            f"without gap correction {raw['position_error_m']:.3f} m ({raw['position_error_percent']:.2f} %), "
+            f"{raw['heading_error_deg']:.2f} deg; wheel consistency in steady turns "
+            f"{odo['wheel_consistency_percent']:.2f} % (worst wheel)")
+
+
 def _interrupt(signum, _frame) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
@@ -61,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--time-scale {args.time_scale}: must be within [0.1, 20]")
     if args.engine_rpm <= 0:
         raise UserError(f"--engine-rpm {args.engine_rpm}: must be > 0")
-    opts = DemoOptions(out=args.out, bus=args.bus, profile=args.profile, duration_s=args.duration,
+    opts = DemoOptions(out=args.out, bus=args.bus, profile=args.profile, cmd_vel=args.cmd_vel, duration_s=args.duration,
                        time_scale=args.time_scale, engine_rpm=args.engine_rpm, seed=args.seed,
                        plant_params=parse_plant_params(args.plant_param), config=args.config,
                        startup_timeout_s=args.startup_timeout, executor=args.executor)
@@ -81,5 +96,7 @@ def run(args: argparse.Namespace) -> int:
     print(outcome.table)
     core = ", ".join(f"{name} {row['iae_m']:.3f}" for name, row in summary["core_simulation"].items())
     print(f"core simulation of the same profile, IAE m: {core}")
+    if "odometry" in summary:
+        print(format_odometry(summary["odometry"]))
     print("wrote " + ", ".join(str(p) for p in outcome.paths.values()))
     return 0

@@ -13,7 +13,11 @@ so the signed wheel speed is the component along its heading and the lateral one
 
 ``forward`` picks the steering that makes the second line hold (a steered wheel turns to the
 direction of v_i, |delta_i| <= 90 deg, driving backwards when v_i points rearwards: s_i = +-|v_i|);
-``inverse`` solves the 2n equations for (vx, vy, wz) by least squares (odometry).
+``inverse`` solves the 2n equations for (vx, vy, wz) by least squares (odometry), the no-side-slip
+rows weighted by ``side_slip_weight``: the kinematic model's assumption that a tyre does not slide
+sideways is held (nearly) exactly, and wheel speeds that disagree with the steering are taken as
+longitudinal slip. The heading then follows the steering geometry, not the difference of noisy
+wheel speeds; with weight 1 both kinds of slip count alike.
 
 Layouts: four-wheel independent steering (the paper's prototype), front-axle Ackermann and the
 articulated frame; geometry from ``KinematicsParams``.
@@ -83,20 +87,20 @@ def rolling_speeds(twist: Twist, wheels: RigidWheels) -> np.ndarray:
     return np.cos(wheels.headings) * v[:, 0] + np.sin(wheels.headings) * v[:, 1]
 
 
-def rolling_matrix(wheels: RigidWheels) -> np.ndarray:
-    """The 2n x 3 matrix A of the rolling and no-side-slip equations, A @ (vx, vy, wz) = (s, 0)."""
+def rolling_matrix(wheels: RigidWheels, side_slip_weight: float = 1.0) -> np.ndarray:
+    """The 2n x 3 matrix A of the rolling and (weighted) no-side-slip equations, A @ (vx, vy, wz) = (s, 0)."""
     x, y = wheels.positions[:, 0], wheels.positions[:, 1]
     c, s = np.cos(wheels.headings), np.sin(wheels.headings)
     along = np.column_stack([c, s, -c * y + s * x])
-    lateral = np.column_stack([-s, c, s * y + c * x])
+    lateral = np.column_stack([-s, c, s * y + c * x]) * side_slip_weight
     return np.vstack([along, lateral])
 
 
-def body_twist(speeds: np.ndarray, wheels: RigidWheels) -> Twist:
+def body_twist(speeds: np.ndarray, wheels: RigidWheels, side_slip_weight: float = 1.0) -> Twist:
     """Least-squares body twist from signed wheel speeds s_i (m/s) at a steering state."""
     speeds = np.asarray(speeds, dtype=float)
     rhs = np.concatenate([speeds, np.zeros(len(speeds))])
-    solution = np.linalg.lstsq(rolling_matrix(wheels), rhs, rcond=None)[0]
+    solution = np.linalg.lstsq(rolling_matrix(wheels, side_slip_weight), rhs, rcond=None)[0]
     return Twist(*(float(v) for v in solution))
 
 
@@ -121,6 +125,7 @@ class Layout:
     steering_names: tuple[str, ...]
     steering_limit: float  # rad, largest |steering joint position|
     turns_on_the_spot: bool = True  # vx = 0 with wz != 0 is a motion of the layout
+    side_slip_weight: float = 1.0  # weight of the no-side-slip rows in ``inverse``
 
     def rigid(self, steering: np.ndarray) -> RigidWheels:
         """Wheel positions and headings at the steering joint positions ``steering`` (rad)."""
@@ -136,7 +141,7 @@ class Layout:
 
     def inverse(self, speeds: np.ndarray, steering: np.ndarray) -> Twist:
         """Body twist from signed wheel speeds (m/s) at steering (rad), least squares."""
-        return body_twist(speeds, self.rigid(np.asarray(steering, dtype=float)))
+        return body_twist(speeds, self.rigid(np.asarray(steering, dtype=float)), self.side_slip_weight)
 
     def _previous(self, previous: np.ndarray | None) -> np.ndarray:
         return np.zeros(len(self.steering_names)) if previous is None else np.asarray(previous, dtype=float)
@@ -240,5 +245,7 @@ LAYOUT_CLASSES: dict[str, type[Layout]] = {
 
 
 def make_layout(params: KinematicsParams) -> Layout:
-    """The layout named by ``params.layout``."""
-    return LAYOUT_CLASSES[params.layout](params)
+    """The layout named by ``params.layout``, with its side-slip weight."""
+    layout = LAYOUT_CLASSES[params.layout](params)
+    layout.side_slip_weight = params.side_slip_weight
+    return layout

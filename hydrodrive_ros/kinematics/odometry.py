@@ -85,15 +85,18 @@ class GapStep:
 class GapCorrection:
     """Adds back the travel of wheels whose encoder is blind in the open gap.
 
-    A wheel is blind while its gap is open, its encoder reads no travel and it is commanded to move
-    (direction +-1). Its model travel increments are added in the commanded direction, up to the
-    gap the wheel can have crossed in this episode: one backlash after travel in the other direction,
-    half of one when no travel was seen yet (sensor anywhere in the gap: the expected value), none
-    when the wheel last moved the same way (the gap is closed on that side).
+    A wheel is blind while its gap is open, its encoder reads no more than ``seen_speed_m_s`` and it
+    is commanded to move (direction +-1). Its model travel increments are added in the commanded
+    direction, up to the gap the wheel can have crossed in this episode: one backlash after travel
+    in the other direction, half of one when no travel was seen yet (sensor anywhere in the gap: the
+    expected value), none when the wheel last moved the same way (the gap is closed on that side).
+    Travel counts as seen above ``seen_speed_m_s``: the last pulses of a wheel coming to rest, read
+    after the command has reversed, carry the new sign and must not count as travel the new way.
     """
 
-    def __init__(self, backlash: np.ndarray) -> None:
+    def __init__(self, backlash: np.ndarray, seen_speed_m_s: float = 0.0) -> None:
         self.alpha = np.asarray(backlash, dtype=float)
+        self.seen_speed = seen_speed_m_s
         n = len(self.alpha)
         self.seen = np.zeros(n)  # sign of the last travel the encoder saw
         self.added = np.zeros(n)  # m added in the current gap episode
@@ -107,12 +110,14 @@ class GapCorrection:
         new = is_open & (~self.was_open | (travel < self.last_travel - 1e-12))
         self.added = np.where(new, 0.0, self.added)
         previous = np.where(new, 0.0, self.last_travel)
-        increment = np.where(is_open, np.maximum(travel - previous, 0.0), 0.0)
-        blind = is_open & ~(np.abs(np.nan_to_num(speed)) > 0.0) & (direction != 0.0)
+        # The tick in which the gap closes still belongs to the episode: its travel started in the gap.
+        counted = is_open | (self.was_open & (travel >= self.last_travel))
+        increment = np.where(counted, np.maximum(travel - previous, 0.0), 0.0)
+        blind = counted & ~(np.abs(np.nan_to_num(speed)) > self.seen_speed) & (direction != 0.0)
         cap = np.where(self.seen == -direction, self.alpha, np.where(self.seen == 0.0, 0.5 * self.alpha, 0.0))
         add = np.where(blind, np.clip(np.minimum(increment, cap - self.added), 0.0, None), 0.0)
         self.added = self.added + add
-        moving = np.isfinite(speed) & (np.abs(speed) > 0.0)
+        moving = np.isfinite(speed) & (np.abs(speed) > self.seen_speed)
         self.seen = np.where(moving, np.sign(speed), self.seen)
         self.last_travel, self.was_open = travel.copy(), is_open.copy()
         return GapStep(direction * add, np.where(blind, increment, 0.0))
@@ -137,11 +142,11 @@ class WheelOdometry:
 
     def __init__(self, layout: Layout, params: OdometryParams, backlash: np.ndarray, correct_gap: bool = True):
         self.layout, self.params, self.correct_gap = layout, params, correct_gap
-        self.gap = GapCorrection(backlash)
+        self.gap = GapCorrection(backlash, params.seen_speed_m_s)
         self.state = OdometryState()
 
     def reset(self, pose: Pose2D | None = None) -> None:
-        self.gap = GapCorrection(self.gap.alpha)
+        self.gap = GapCorrection(self.gap.alpha, self.params.seen_speed_m_s)
         self.state = OdometryState(pose=pose or Pose2D())
 
     def update(self, speeds: np.ndarray, steering: np.ndarray, dt: float, gap: GapReading | None = None,
@@ -175,7 +180,7 @@ def _displacement(layout: Layout, steering: np.ndarray, travel: np.ndarray, q: n
     """Least-squares body displacement (dx, dy, dyaw) from wheel travel (m) and its covariance."""
     if not known.any():
         return np.zeros(3), np.zeros((3, 3))
-    a = rolling_matrix(layout.rigid(np.asarray(steering, dtype=float)))
+    a = rolling_matrix(layout.rigid(np.asarray(steering, dtype=float)), layout.side_slip_weight)
     rows = np.concatenate([known, known])  # the rolling and the no-side-slip row of each wheel with data
     pinv = np.linalg.pinv(a[rows])
     m = int(known.sum())

@@ -19,6 +19,7 @@ gap correction.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -32,6 +33,7 @@ from hydrodrive_ros.loop.setpoint_guard import GuardParams, SetpointGuard
 from hydrodrive_ros.parameters import KinematicsParams, OdometryParams
 
 MAX_ODOMETRY_DT_S = 1.0  # a longer silence of the wheel state is integrated as this long
+STEERING_HISTORY = 50  # ticks of commanded steering kept to match the wheel-state interval
 
 
 @dataclass
@@ -114,6 +116,7 @@ class TwistDrive:
         self.odometry = WheelOdometry(layout, odometry, self.backlash, correct_gap=True)
         self.uncorrected = WheelOdometry(layout, odometry, self.backlash, correct_gap=False)
         self.steering = np.zeros(len(layout.steering_names))
+        self.history: deque[tuple[float, np.ndarray]] = deque(maxlen=STEERING_HISTORY)
         self.last: Reachable | None = None
         self.last_twist_step: TwistStep | None = None
         self.last_state_time: float | None = None
@@ -128,7 +131,18 @@ class TwistDrive:
         self.last = reachable(self.layout, self.last_twist_step.twist, self.kinematics.max_wheel_speed_m_s,
                               self.steering)
         self.steering = self.last.command.steering.copy()
+        self.history.append((now, self.steering))
         return self.last
+
+    def steering_at(self, t: float) -> np.ndarray:
+        """The steering in effect at ``t`` (s): the last one commanded at or before it (the oldest known
+        before that)."""
+        chosen = self.history[0][1] if self.history else self.steering
+        for stamp, steering in self.history:
+            if stamp > t:
+                break
+            chosen = steering
+        return chosen
 
     def wheel_state(self, by_wheel: Mapping[str, Mapping[str, str]], t: float
                     ) -> tuple[OdometryState, OdometryState] | None:
@@ -139,7 +153,9 @@ class TwistDrive:
         if previous is None or t <= previous:
             return None
         dt = min(t - previous, MAX_ODOMETRY_DT_S)
-        states = tuple(odo.update(reading.speeds, self.steering, dt, reading.gap, reading.direction)
+        # The speeds were measured over the last interval: the steering of its middle goes with them.
+        steering = self.steering_at(t - 0.5 * dt)
+        states = tuple(odo.update(reading.speeds, steering, dt, reading.gap, reading.direction)
                        for odo in (self.odometry, self.uncorrected))
         return states  # type: ignore[return-value]
 

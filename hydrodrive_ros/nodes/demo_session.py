@@ -37,18 +37,22 @@ import numpy as np
 import yaml
 
 from hydrodrive_ros.can.candump import CandumpWriter
+from hydrodrive_ros.kinematics.layouts import make_layout
 from hydrodrive_ros.loop.setpoint_guard import GuardParams, guard_profile
-from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_system, read_yaml
+from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_kinematics, load_system, read_yaml
 from hydrodrive_ros.sim.closed_loop import simulate_closed_loop
-from hydrodrive_ros.sim.demo_plots import plot_demo
+from hydrodrive_ros.sim.demo_plots import plot_demo, plot_paths
 from hydrodrive_ros.sim.demo_record import DemoRecorder, summarize_demo
+from hydrodrive_ros.sim.odometry_summary import summarize_odometry
 from hydrodrive_ros.sim.setpoint_schedule import SetpointSchedule
 from hydrodrive_ros.sim.summary import summarize
+from hydrodrive_ros.sim.twist_schedule import twist_schedule, wheel_schedule
 
 NODE_NAMES = ("plant_sim", "can_bridge", "controller")
 EFFECT_NAMES = ("deadzone", "saturation", "reverse_gain_ratio", "rate_limit", "extra_delay")
 EXECUTOR_MODES = ("single", "threads")
-STOP_ORDER = ("controller", "can_bridge", "plant_sim")  # controller neutral first, the pump side last
+STOP_ORDER = ("twist_to_wheels", "controller", "can_bridge", "plant_sim")  # controller neutral first, pump last
+CMD_VEL_NODE = "twist_to_wheels"  # the extra node of --cmd-vel
 
 
 class DemoError(RuntimeError):
@@ -60,6 +64,7 @@ class DemoOptions:
     out: Path = Path("demo-output")
     bus: str = "virtual"
     profile: str = "paper_ramp_step"
+    cmd_vel: str | None = None  # a twist profile driven through /cmd_vel (twist_to_wheels) instead of `profile`
     duration_s: float | None = None  # None: the whole profile
     time_scale: float = 2.0  # sim-s per wall-s
     engine_rpm: float = 1500.0
@@ -99,6 +104,7 @@ def node_parameters(opts: DemoOptions, interface: str, channel: str) -> dict[str
         "plant_sim": {"ros__parameters": plant},
         "can_bridge": {"ros__parameters": {**bus, "use_sim_time": True}},
         "controller": {"ros__parameters": {"use_sim_time": True, **staleness_timeouts(opts)}},
+        CMD_VEL_NODE: {"ros__parameters": {"use_sim_time": True}},
     }
 
 
@@ -125,19 +131,26 @@ def ros_arguments(opts: DemoOptions, params_file: Path) -> list[str]:
 def run_demo(opts: DemoOptions) -> DemoOutcome:
     interface, channel = parse_bus(opts.bus)
     system = load_system(opts.config)
-    schedule = SetpointSchedule.from_profile(opts.profile, system.sample_time, system.wheel_names, opts.duration_s)
+    twists = None
+    if opts.cmd_vel:
+        twists, schedule = cmd_vel_schedules(opts, system)
+        opts.profile = opts.cmd_vel
+    else:
+        schedule = SetpointSchedule.from_profile(opts.profile, system.sample_time, system.wheel_names,
+                                                 opts.duration_s)
     opts.out.mkdir(parents=True, exist_ok=True)
     channel = channel or f"hydrodrive-demo-{os.getpid()}"
     params_file = opts.out / "demo_params.yaml"
     params_file.write_text(yaml.safe_dump(node_parameters(opts, interface, channel), sort_keys=False))
-    recorder = DemoRecorder(schedule)
+    recorder = DemoRecorder(schedule, twists)
     try:
         log_bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
     except (can.CanError, OSError) as exc:
         raise DemoError(f"--bus {opts.bus}: cannot open {interface} channel {channel}: {exc}") from None
     bus_log = CandumpWriter(opts.out / "bus.log", channel=channel)
     notifier = can.Notifier(log_bus, [bus_log], timeout=0.05)
-    opts.progress(f"demo: {opts.profile} ({schedule.duration_s:.0f} s sim, x{opts.time_scale:g} real time) "
+    source = "/cmd_vel " if twists else ""
+    opts.progress(f"demo: {source}{opts.profile} ({schedule.duration_s:.0f} s sim, x{opts.time_scale:g} real time) "
                   f"on {interface}:{channel}, engine {opts.engine_rpm:.0f} rpm, output in {opts.out}/")
     start = time.monotonic()
     try:
@@ -151,6 +164,16 @@ def run_demo(opts: DemoOptions) -> DemoOutcome:
         log_bus.shutdown()
     wall_s = time.monotonic() - start
     return _write_outputs(opts, system, schedule, recorder, wall_s, bus_log.count)
+
+
+def cmd_vel_schedules(opts: DemoOptions, system) -> tuple[SetpointSchedule, SetpointSchedule]:
+    """The twist schedule of ``opts.cmd_vel`` and its kinematic wheel speeds (in wheel_names order)."""
+    kinematics, _ = load_kinematics(opts.config)
+    layout = make_layout(kinematics)
+    twists = twist_schedule(opts.cmd_vel, system.sample_time, opts.duration_s)
+    wheels = wheel_schedule(twists, layout, kinematics)
+    order = [wheels.names.index(name) for name in system.wheel_names]
+    return twists, SetpointSchedule(wheels.values[:, order], wheels.dt, tuple(system.wheel_names))
 
 
 class _Progress:
@@ -175,17 +198,21 @@ class _Progress:
         return player.start_s is not None and player.elapsed_s >= self.schedule.duration_s + 0.15
 
 
-def create_system_nodes(context) -> dict[str, object]:
-    """plant_sim, can_bridge and controller in ``context`` (parameters from its global arguments)."""
+def create_system_nodes(context, cmd_vel: bool = False) -> dict[str, object]:
+    """plant_sim, can_bridge and controller (+ twist_to_wheels with ``cmd_vel``) in ``context``
+    (parameters from its global arguments)."""
     from hydrodrive_ros.nodes.can_bridge import CanBridgeNode
     from hydrodrive_ros.nodes.controller import ControllerNode
     from hydrodrive_ros.nodes.plant_sim import PlantSimNode
+    from hydrodrive_ros.nodes.twist_to_wheels import TwistToWheelsNode
 
     nodes: dict[str, object] = {}
     try:
         nodes["plant_sim"] = PlantSimNode(context=context)
         nodes["can_bridge"] = CanBridgeNode(context=context)
         nodes["controller"] = ControllerNode(context=context)
+        if cmd_vel:
+            nodes[CMD_VEL_NODE] = TwistToWheelsNode(context=context)
     except BaseException:
         for node in nodes.values():
             node.destroy_node()
@@ -290,7 +317,7 @@ def _run_in_process(opts: DemoOptions, schedule: SetpointSchedule, recorder: Dem
     spinner = NodeSpinner(context, opts.executor)
     nodes: dict[str, object] = {}
     try:
-        nodes = create_system_nodes(context)
+        nodes = create_system_nodes(context, cmd_vel=recorder.twists is not None)
         _check_plant_params(nodes["plant_sim"], opts.plant_params)
         player, recorder_node = _ros_nodes_in(context, schedule, recorder)
         for node in [*nodes.values(), player, recorder_node]:
@@ -311,7 +338,9 @@ def _ros_nodes_in(context, schedule, recorder):
     from hydrodrive_ros.nodes.setpoint_player import SetpointPlayerNode
 
     holder: dict[str, RecorderNode] = {}
-    player = SetpointPlayerNode(schedule, ready=lambda: holder["recorder"].loop_live, context=context)
+    twists = recorder.twists  # --cmd-vel: the player drives /cmd_vel
+    player = SetpointPlayerNode(schedule if twists is None else twists, ready=lambda: holder["recorder"].loop_live,
+                                twist=twists is not None, context=context)
     holder["recorder"] = RecorderNode(recorder, lambda: player.start_s, context=context)
     return player, holder["recorder"]
 
@@ -333,7 +362,7 @@ def _run_processes(opts: DemoOptions, schedule: SetpointSchedule, recorder: Demo
     context = init_context([])
     executor = NodeSpinner(context, "single")
     try:
-        for name in NODE_NAMES:
+        for name in NODE_NAMES + ((CMD_VEL_NODE,) if recorder.twists is not None else ()):
             logs[name] = (opts.out / f"{name}.log").open("w")
             code = f"import sys; from hydrodrive_ros.nodes.{name} import main; sys.exit(main())"
             procs[name] = subprocess.Popen([sys.executable, "-c", code, *ros_arguments(opts, params_file)],
@@ -396,6 +425,16 @@ def write_series(result, names: list[str], path: Path) -> None:
     np.savetxt(path, np.column_stack(columns), delimiter=",", header=header, comments="", fmt="%.6g")
 
 
+def write_paths(recorded: dict[str, np.ndarray], path: Path) -> Path:
+    """Long CSV of the recorded poses: path kind, t (s), x, y (m), yaw (rad, unwrapped)."""
+    with path.open("w") as fh:
+        fh.write("path,t,x,y,yaw\n")
+        for kind, rows in recorded.items():
+            for row in rows:
+                fh.write(f"{kind}," + ",".join(f"{v:.6g}" for v in row) + "\n")
+    return path
+
+
 def _write_outputs(opts: DemoOptions, system, schedule: SetpointSchedule, recorder: DemoRecorder,
                    wall_s: float, frames: int) -> DemoOutcome:
     result = recorder.result()
@@ -415,6 +454,14 @@ def _write_outputs(opts: DemoOptions, system, schedule: SetpointSchedule, record
     }
     paths = {"summary": opts.out / "summary.json", "plot": opts.out / "demo.png", "bus_log": opts.out / "bus.log",
              "series": opts.out / "series.csv"}
+    twists = recorder.twists
+    if twists is not None:
+        summary["cmd_vel"] = True
+        recorded = recorder.paths()
+        summary["odometry"] = summarize_odometry(recorded, result.t, result.v, schedule, twists)
+        paths["paths"] = write_paths(recorded, opts.out / "paths.csv")
+        paths["paths_plot"] = plot_paths(recorded, opts.out / "paths.png",
+                                         title=f"/cmd_vel {opts.cmd_vel}: odometry against plant_sim's true path")
     paths["summary"].write_text(json.dumps(summary, indent=2))
     write_series(result, list(schedule.names), paths["series"])
     plot_demo(result, list(schedule.names), paths["plot"],

@@ -1,4 +1,5 @@
-"""Demo node: records wheel state, true and measured speeds into a ``DemoRecorder``.
+"""Demo node: records wheel state, true and measured speeds, and the true / odometry poses
+(nav_msgs/Odometry on POSE_TOPICS) into a ``DemoRecorder``.
 
 Times are the messages' header stamps (ROS sim time in the demo: the controller stamps wheel
 states with its tick time, plant_sim stamps true speeds with sim time, and can_bridge under
@@ -10,10 +11,12 @@ are dropped.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -25,6 +28,13 @@ from hydrodrive_ros.sim.demo_record import NEUTRAL, DemoRecorder, Tick
 # Best effort matches both reliable and best-effort publishers; deep so nothing is lost in bursts.
 OBSERVE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
 TRUE_SPEED_TOPIC = topics.TRUE_SPEED
+POSE_TOPICS = {"true": topics.TRUE_POSE, "odom": topics.ODOM, "odom_uncorrected": topics.ODOM_UNCORRECTED}
+
+
+def planar_pose(msg: Odometry) -> tuple[float, float, float]:
+    """x, y (m) and yaw (rad) of a planar nav_msgs/Odometry pose."""
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    return p.x, p.y, 2.0 * math.atan2(q.z, q.w)
 
 
 def parse_mode(text: str) -> int:
@@ -64,6 +74,8 @@ class RecorderNode(Node):
         self.create_subscription(DiagnosticArray, topics.WHEEL_STATE, self._on_wheel_state, topics.STATE_QOS)
         self.create_subscription(JointState, TRUE_SPEED_TOPIC, self._on_true_speed, OBSERVE_QOS)
         self.create_subscription(JointState, topics.MEASURED_SPEED, self._on_measured, OBSERVE_QOS)
+        for kind, topic in POSE_TOPICS.items():
+            self.create_subscription(Odometry, topic, lambda msg, k=kind: self._on_pose(k, msg), OBSERVE_QOS)
 
     def _relative(self, stamp) -> float | None:
         start = self._start_s()
@@ -91,6 +103,11 @@ class RecorderNode(Node):
         t, v = self._relative(msg.header.stamp), self._ordered(msg)
         if t is not None and v is not None:
             self.recorder.add_true_speed(t, v)
+
+    def _on_pose(self, kind: str, msg: Odometry) -> None:
+        t = self._relative(msg.header.stamp)
+        if t is not None:
+            self.recorder.add_pose(kind, t, *planar_pose(msg))
 
     def _on_measured(self, msg: JointState) -> None:
         t, y = self._relative(msg.header.stamp), self._ordered(msg)

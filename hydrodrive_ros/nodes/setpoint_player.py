@@ -1,4 +1,5 @@
-"""Demo node: publishes a ``SetpointSchedule`` on the setpoint topic (sensor_msgs/JointState).
+"""Demo node: publishes a ``SetpointSchedule`` on the setpoint topic (sensor_msgs/JointState), or a
+twist schedule (columns vx, vy, wz) on /cmd_vel (geometry_msgs/Twist) with ``twist=True``.
 
 It runs on ROS time (sim time in the demo): the schedule starts at the first clock reading at
 which ``ready()`` is true (the demo: the controller's loop is live, no wheel in neutral), zeros are
@@ -9,8 +10,10 @@ setpoint the controller sees lags the schedule by at most one publishing period)
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
+from geometry_msgs.msg import Twist
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -21,7 +24,8 @@ from hydrodrive_ros.sim.setpoint_schedule import SetpointSchedule
 
 class SetpointPlayerNode(Node):
     def __init__(self, schedule: SetpointSchedule, *, ready: Callable[[], bool] = lambda: True,
-                 rate_hz: float = 50.0, use_sim_time: bool = True, name: str = "demo_setpoint_player", **kwargs):
+                 rate_hz: float = 50.0, use_sim_time: bool = True, name: str = "demo_setpoint_player",
+                 twist: bool = False, **kwargs):
         super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=use_sim_time)],
                          automatically_declare_parameters_from_overrides=True, use_global_arguments=False, **kwargs)
         self.schedule = schedule
@@ -30,7 +34,10 @@ class SetpointPlayerNode(Node):
         self.elapsed_s = 0.0
         self.published = 0
         self._stopped = False
-        self._pub = self.create_publisher(JointState, topics.SETPOINT, topics.COMMANDS_QOS)
+        # twist: the schedule's columns are vx, vy, wz and go to /cmd_vel as geometry_msgs/Twist.
+        self._twist = twist
+        msg_type, topic = (Twist, topics.CMD_VEL) if twist else (JointState, topics.SETPOINT)
+        self._pub = self.create_publisher(msg_type, topic, topics.COMMANDS_QOS)
         self._timer = self.create_timer(1.0 / rate_hz, self._on_timer)
 
     def now_s(self) -> float:
@@ -51,12 +58,21 @@ class SetpointPlayerNode(Node):
         self.publish(values)
 
     def publish(self, values: np.ndarray) -> None:
+        self._pub.publish(self._twist_msg(values) if self._twist else self._joint_state(values))
+        self.published += 1
+
+    @staticmethod
+    def _twist_msg(values: np.ndarray) -> Any:
+        msg = Twist()
+        msg.linear.x, msg.linear.y, msg.angular.z = (float(v) for v in values)
+        return msg
+
+    def _joint_state(self, values: np.ndarray) -> JointState:
         msg = JointState()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.name = list(self.schedule.names)
         msg.velocity = [float(v) for v in values]
-        self._pub.publish(msg)
-        self.published += 1
+        return msg
 
     def stop(self) -> None:
         """Publish zero setpoints once and stop playing."""

@@ -49,3 +49,45 @@ def plot_demo(result: ClosedLoopResult, names: list[str], path: Path, title: str
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+PATH_STYLES = {"true": ("k-", "plant_sim true path"), "odom": ("tab:blue", "/odom (gap corrected)"),
+               "odom_uncorrected": ("tab:red", "odometry without gap correction")}
+
+
+def plot_paths(paths: dict, path: Path, title: str = "") -> Path:
+    """Top view (x, y in m) of the recorded paths: truth, corrected and uncorrected odometry; heading
+    error against time on the right. Writes a PNG."""
+    import numpy as np
+
+    fig, (top, err) = plt.subplots(1, 2, figsize=(15, 6.5), gridspec_kw={"width_ratios": [1.4, 1]})
+    truth = paths.get("true")
+    for kind, (style, label) in PATH_STYLES.items():
+        data = paths.get(kind)
+        if data is None or not len(data):
+            continue
+        top.plot(data[:, 1], data[:, 2], style if kind == "true" else "-", color=None if kind == "true" else style,
+                 lw=1.6 if kind == "true" else 1.0, label=label)
+        top.plot(data[-1, 1], data[-1, 2], "o", color="k" if kind == "true" else style, ms=4)
+        if kind != "true" and truth is not None and len(truth) > 1:
+            yaw = np.interp(data[:, 0], truth[:, 0], truth[:, 3])
+            x, y = (np.interp(data[:, 0], truth[:, 0], truth[:, j]) for j in (1, 2))
+            err.plot(data[:, 0], np.hypot(data[:, 1] - x, data[:, 2] - y), color=style, lw=1.0,
+                     label=f"{label}: position error (m)")
+            err.plot(data[:, 0], np.degrees(np.abs(np.remainder(data[:, 3] - yaw + np.pi, 2 * np.pi) - np.pi)),
+                     color=style, lw=0.8, ls="--", label=f"{label}: heading error (deg)")
+    top.set_aspect("equal", adjustable="datalim")
+    top.set_xlabel("x (m)")
+    top.set_ylabel("y (m)")
+    top.grid(alpha=0.3)
+    top.legend(fontsize=8)
+    err.set_xlabel("time (s)")
+    err.grid(alpha=0.3)
+    err.legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path

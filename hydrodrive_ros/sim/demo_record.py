@@ -54,12 +54,16 @@ class Tick:
 class DemoRecorder:
     """Collects ticks, true speeds and measured speeds; ``result()`` aligns them per tick."""
 
-    def __init__(self, schedule: SetpointSchedule):
+    def __init__(self, schedule: SetpointSchedule, twists: SetpointSchedule | None = None):
+        """``twists``: the twist schedule (vx, vy, wz) a --cmd-vel demo drives; ``schedule`` is then
+        its kinematic wheel speeds."""
         self.schedule = schedule
+        self.twists = twists
         self.names = list(schedule.names)
         self._ticks: list[Tick] = []
         self._true = _Series()
         self._measured = _Series()
+        self._poses: dict[str, _Series] = {}
 
     def add_tick(self, tick: Tick) -> None:
         self._ticks.append(tick)
@@ -69,6 +73,22 @@ class DemoRecorder:
 
     def add_measured_speed(self, t: float, y) -> None:
         self._measured.add(t, y)
+
+    def add_pose(self, kind: str, t: float, x: float, y: float, yaw: float) -> None:
+        """A planar pose (m, m, rad) of path ``kind`` (e.g. 'true', 'odom', 'odom_uncorrected') at t (s)."""
+        self._poses.setdefault(kind, _Series()).add(t, [x, y, yaw])
+
+    def paths(self) -> dict[str, np.ndarray]:
+        """Per kind, rows (t, x, y, yaw) sorted by t within the schedule's span (yaw unwrapped)."""
+        out = {}
+        for kind, series in self._poses.items():
+            t, xyz = series.arrays(3)
+            keep = (t >= -1e-6) & (t <= self.schedule.duration_s + 1e-6)
+            t, xyz = t[keep], xyz[keep]
+            if len(t):
+                xyz[:, 2] = np.unwrap(xyz[:, 2])
+            out[kind] = np.column_stack([t, xyz]) if len(t) else np.zeros((0, 4))
+        return out
 
     @property
     def tick_count(self) -> int:

@@ -49,16 +49,40 @@ def sine(amplitude: float, omega_rad_s: float, duration: float, dt: float) -> np
     return amplitude * np.sin(omega_rad_s * sample_times(duration, dt))
 
 
+def _spec(document, name: str, path) -> dict:
+    if name not in document:
+        raise ParameterError(f"{path}: no profile named {name!r} (have: {', '.join(document)}, paper_ramp_step)")
+    return document[name]
+
+
+def twist(points: Sequence[Sequence[float]], dt: float) -> np.ndarray:
+    """Piecewise-linear body twist through [[t (s), vx, vy (m/s), wz (rad/s)], ...]: (samples, 3)."""
+    arr = np.asarray(points, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != 4 or len(arr) < 2:
+        raise ParameterError(f"twist profile points must be [t, vx, vy, wz] rows, at least two, got {points!r}")
+    t = _points(arr[:, :2])[0]
+    times = sample_times(t[-1] - t[0], dt) + t[0]
+    return np.column_stack([np.interp(times, t, arr[:, j]) for j in (1, 2, 3)])
+
+
+def load_twist(name: str, dt: float, path: str | Path = PROFILES_FILE) -> np.ndarray:
+    """A named twist profile (``kind: twist``) from ``config/profiles.yaml``: (samples, 3) vx, vy, wz."""
+    spec = _spec(read_yaml(path), name, path)
+    if spec.get("kind") != "twist":
+        raise ParameterError(f"{path}: {name} is not a twist profile (kind: twist)")
+    return twist(spec["points"], dt)
+
+
 def load(name: str, dt: float, path: str | Path = PROFILES_FILE) -> np.ndarray:
     """A named profile from ``config/profiles.yaml``; ``paper_ramp_step`` joins ramp and steps."""
     document = read_yaml(path)
     if name == "paper_ramp_step":
         first, second = load("paper_ramp", dt, path), load("paper_steps", dt, path)
         return np.concatenate([first, second[1:]])
-    if name not in document:
-        raise ParameterError(f"{path}: no profile named {name!r} (have: {', '.join(document)}, paper_ramp_step)")
-    spec = document[name]
+    spec = _spec(document, name, path)
     kinds = {"ramp": ramp, "steps": steps}
+    if spec.get("kind") == "twist":
+        raise ParameterError(f"{path}: {name} is a twist profile: use ./run demo --cmd-vel {name}")
     if spec.get("kind") not in kinds:
         raise ParameterError(f"{path}: {name}.kind must be one of {sorted(kinds)}")
     return kinds[spec["kind"]](spec["points"], dt)

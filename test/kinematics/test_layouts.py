@@ -139,3 +139,13 @@ def test_params_reject_unknown_layout_and_bad_corners():
         KinematicsParams.from_mapping({"corner_wheels": ["a", "a", "b", "c"]})
     with pytest.raises(ParameterError, match="wheelbase_m"):
         KinematicsParams.from_mapping({"wheelbase_m": -1.0})
+
+
+def test_side_slip_weight_makes_the_heading_follow_the_steering():
+    layout = make_layout(KinematicsParams(side_slip_weight=100.0))
+    twist = layout.inverse(np.array([2.0, 2.0, 2.0, 2.2]), np.zeros(4))
+    # wz = 0.2 / (4 + 100^2 * 4 * 1.4^2): the fast wheel slips lengthwise instead of turning the vehicle
+    assert twist.wz == pytest.approx(0.2 / (4 + 1e4 * 4 * 1.96))
+    assert twist.vx == pytest.approx(2.05)
+    cmd = layout.forward(Twist(1.0, 0.0, 0.2))
+    assert close(layout.inverse(cmd.speeds, cmd.steering), (1.0, 0.0, 0.2))  # consistent wheels: unchanged

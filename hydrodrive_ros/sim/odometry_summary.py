@@ -1,0 +1,82 @@
+"""The demo's odometry figures (summary.json ``odometry``) from the recorded paths and wheel speeds.
+
+* distance_m: length of plant_sim's true path (base_link) over the profile;
+* position_error_m / heading_error_deg: odometry against the true pose at the last odometry
+  sample (true pose interpolated to its stamp), the heading difference wrapped to +-180 deg;
+  ``position_error_percent`` is position_error_m in % of distance_m (the issue's 0.5 % target);
+* uncorrected: the same for the odometry without the sensor-gap correction;
+* wheel_consistency_percent: the worst, over every steady turn of the profile (constant twist
+  with wz != 0, its first ``settle_s`` s left out) and every wheel, of
+  |mean true wheel speed - kinematic wheel speed| / |kinematic wheel speed| in %; ``turns`` lists
+  each turn's worst wheel.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hydrodrive_ros.sim.setpoint_schedule import SetpointSchedule
+from hydrodrive_ros.sim.twist_schedule import steady_turns
+
+SETTLE_S = 3.0  # s of each steady turn left out (the wheels' closed loops settle)
+MIN_TURN_S = 2.0  # s, shorter steady stretches are not judged
+
+
+def path_length(path: np.ndarray) -> float:
+    """Length (m) of a (t, x, y, yaw) path."""
+    if len(path) < 2:
+        return 0.0
+    return float(np.sum(np.hypot(np.diff(path[:, 1]), np.diff(path[:, 2]))))
+
+
+def final_error(estimate: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    """Position (m) and heading (deg) error of the last estimate sample against the truth at its time."""
+    t = estimate[-1, 0]
+    true_xyz = [float(np.interp(t, truth[:, 0], truth[:, j])) for j in (1, 2, 3)]
+    dx, dy = estimate[-1, 1] - true_xyz[0], estimate[-1, 2] - true_xyz[1]
+    dyaw = math.remainder(estimate[-1, 3] - true_xyz[2], 2.0 * math.pi)
+    return {"position_error_m": round(math.hypot(dx, dy), 4), "heading_error_deg": round(abs(math.degrees(dyaw)), 3)}
+
+
+def wheel_consistency(t: np.ndarray, v: np.ndarray, wheels: SetpointSchedule, twists: SetpointSchedule,
+                      settle_s: float = SETTLE_S) -> tuple[float, list[dict]]:
+    """Worst relative deviation (%) of mean true wheel speed from the kinematic value in steady turns."""
+    rows = []
+    for turn in steady_turns(twists, settle_s, MIN_TURN_S):
+        t0, t1 = turn.start * twists.dt, turn.stop * twists.dt
+        mask = (t >= t0 - 1e-6) & (t < t1 - 1e-6)
+        if mask.sum() < 2:
+            continue
+        kinematic = wheels.values[turn.start]
+        deviation = np.abs(v[mask].mean(axis=0) - kinematic) / np.abs(kinematic) * 100.0
+        worst = int(np.argmax(deviation))
+        rows.append({"t0_s": round(t0, 2), "t1_s": round(t1, 2), "wz_rad_s": round(turn.wz, 4),
+                     "vx_m_s": round(float(twists.values[turn.start, 0]), 4), "wheel": wheels.names[worst],
+                     "percent": round(float(deviation[worst]), 3)})
+    worst = max((r["percent"] for r in rows), default=float("nan"))
+    return worst, rows
+
+
+def summarize_odometry(paths: dict[str, np.ndarray], t: np.ndarray, v: np.ndarray, wheels: SetpointSchedule,
+                       twists: SetpointSchedule) -> dict:
+    """summary.json's ``odometry`` (see the module docstring); needs the 'true', 'odom' and
+    'odom_uncorrected' paths."""
+    truth, odom, raw = paths.get("true"), paths.get("odom"), paths.get("odom_uncorrected")
+    if any(p is None or len(p) < 2 for p in (truth, odom, raw)):
+        missing = [k for k in ("true", "odom", "odom_uncorrected") if k not in paths or len(paths[k]) < 2]
+        return {"error": f"no path recorded: {', '.join(missing)}"}
+    distance = path_length(truth)
+    corrected, uncorrected = final_error(odom, truth), final_error(raw, truth)
+    consistency, turns = wheel_consistency(t, v, wheels, twists)
+    percent = lambda e: round(100.0 * e / distance, 4) if distance > 0 else float("nan")  # noqa: E731
+    return {
+        "distance_m": round(distance, 3),
+        **corrected, "position_error_percent": percent(corrected["position_error_m"]),
+        "uncorrected": {**uncorrected, "position_error_percent": percent(uncorrected["position_error_m"])},
+        "wheel_consistency_percent": consistency,
+        "turns": turns,
+        "odometry_distance_m": round(path_length(odom), 3),
+        "uncorrected_distance_m": round(path_length(raw), 3),
+    }
