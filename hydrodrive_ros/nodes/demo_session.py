@@ -21,6 +21,7 @@ Either way the bus log is a python-can listener on its own bus handle writing ca
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -457,6 +458,7 @@ def _write_outputs(opts: DemoOptions, system, schedule: SetpointSchedule, record
     twists = recorder.twists
     if twists is not None:
         summary["cmd_vel"] = True
+        summary["kinematics"] = dataclasses.asdict(load_kinematics(opts.config)[0])
         recorded = recorder.paths()
         summary["odometry"] = summarize_odometry(recorded, result.t, result.v, schedule, twists)
         paths["paths"] = write_paths(recorded, opts.out / "paths.csv")

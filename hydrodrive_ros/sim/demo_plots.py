@@ -51,7 +51,7 @@ def plot_demo(result: ClosedLoopResult, names: list[str], path: Path, title: str
     return path
 
 
-PATH_STYLES = {"true": ("k-", "plant_sim true path"), "odom": ("tab:blue", "/odom (gap corrected)"),
+PATH_STYLES = {"true": ("k", "plant_sim true path"), "odom": ("tab:blue", "/odom (gap corrected)"),
                "odom_uncorrected": ("tab:red", "odometry without gap correction")}
 
 
@@ -66,9 +66,8 @@ def plot_paths(paths: dict, path: Path, title: str = "") -> Path:
         data = paths.get(kind)
         if data is None or not len(data):
             continue
-        top.plot(data[:, 1], data[:, 2], style if kind == "true" else "-", color=None if kind == "true" else style,
-                 lw=1.6 if kind == "true" else 1.0, label=label)
-        top.plot(data[-1, 1], data[-1, 2], "o", color="k" if kind == "true" else style, ms=4)
+        top.plot(data[:, 1], data[:, 2], "-", color=style, lw=1.6 if kind == "true" else 1.0, label=label)
+        top.plot(data[-1, 1], data[-1, 2], "o", color=style, ms=4)
         if kind != "true" and truth is not None and len(truth) > 1:
             yaw = np.interp(data[:, 0], truth[:, 0], truth[:, 3])
             x, y = (np.interp(data[:, 0], truth[:, 0], truth[:, j]) for j in (1, 2))
