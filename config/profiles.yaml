@@ -10,7 +10,7 @@ paper_steps:
 # [t (s), vx (m/s), vy (m/s), wz (rad/s)] in base_link, joined linearly.
 # field_pass: a straight run, a left headland U-turn (R 6 m), a straight run back, a right U-turn,
 # a reverse-and-forward at the row end, a three-point headland turn (forward left, reverse, forward
-# left: reversals at different headings) and an S-curve. 4 reversals, turns both ways, ~120 s.
+# left: reversals at different headings) and an S-curve. 4 reversals, turns both ways, 124 s.
 field_pass:
   kind: twist
   points:
@@ -43,12 +43,12 @@ field_pass:
     - [95, 1.8, 0.0, 0.0]
     - [99, 1.8, 0.0, 0.0]
     - [101, 1.5, 0.0, 0.2]     # S-curve: left ...
-    - [107, 1.5, 0.0, 0.2]
-    - [109, 1.5, 0.0, -0.2]    # ... then right
-    - [115, 1.5, 0.0, -0.2]
-    - [117, 1.5, 0.0, 0.0]
-    - [118, 0.0, 0.0, 0.0]
-    - [120, 0.0, 0.0, 0.0]
+    - [109, 1.5, 0.0, 0.2]
+    - [111, 1.5, 0.0, -0.2]    # ... then right
+    - [119, 1.5, 0.0, -0.2]
+    - [121, 1.5, 0.0, 0.0]
+    - [122, 0.0, 0.0, 0.0]
+    - [124, 0.0, 0.0, 0.0]
 # orchard_rows (held out: not used while building the odometry): narrow rows, tighter turns
 # (R 4.5 m), a crab step (vy, four-wheel steering only), five reversals, slower straights.
 orchard_rows:

@@ -8,7 +8,11 @@
 * wheel_consistency_percent: the worst, over every steady turn of the profile (constant twist
   with wz != 0, its first ``settle_s`` s left out) and every wheel, of
   |mean true wheel speed - kinematic wheel speed| / |kinematic wheel speed| in %; ``turns`` lists
-  each turn's worst wheel.
+  each turn's worst wheel. A stall of the loop (a controller tick interval above 1.5 sample times:
+  the demo process did not run on the loaded machine, the pump ECU may have gone neutral) is a
+  disturbance like a setpoint change: the ticks in it and ``settle_s`` s after it are not steady and
+  are left out; ``stalls`` counts the stalls in or just before a turn, and a turn with less than
+  MIN_TURN_S s left is listed as not judged.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from hydrodrive_ros.sim.twist_schedule import steady_turns
 
 SETTLE_S = 3.0  # s of each steady turn left out (the wheels' closed loops settle)
 MIN_TURN_S = 2.0  # s, shorter steady stretches are not judged
+STALL_FACTOR = 1.5  # a tick interval above this many sample times is a stall of the loop
 
 
 def path_length(path: np.ndarray) -> float:
@@ -44,19 +49,36 @@ def wheel_consistency(t: np.ndarray, v: np.ndarray, wheels: SetpointSchedule, tw
                       settle_s: float = SETTLE_S) -> tuple[float, list[dict]]:
     """Worst relative deviation (%) of mean true wheel speed from the kinematic value in steady turns."""
     rows = []
+    unsteady, stalls = stalled(t, twists.dt, settle_s)
     for turn in steady_turns(twists, settle_s, MIN_TURN_S):
         t0, t1 = turn.start * twists.dt, turn.stop * twists.dt
-        mask = (t >= t0 - 1e-6) & (t < t1 - 1e-6)
-        if mask.sum() < 2:
+        inside = (t >= t0 - 1e-6) & (t < t1 - 1e-6)
+        mask = inside & ~unsteady
+        if mask.sum() * twists.dt < MIN_TURN_S - 1e-9:
+            rows.append({"t0_s": round(t0, 2), "t1_s": round(t1, 2), "wz_rad_s": round(turn.wz, 4),
+                         "vx_m_s": round(float(twists.values[turn.start, 0]), 4), "wheel": None, "percent": None,
+                         "stalls": int(sum(1 for a in stalls if t0 - settle_s <= a < t1)),
+                         "note": f"not judged: less than {MIN_TURN_S:g} s steady after stalls"})
             continue
         kinematic = wheels.values[turn.start]
         deviation = np.abs(v[mask].mean(axis=0) - kinematic) / np.abs(kinematic) * 100.0
         worst = int(np.argmax(deviation))
         rows.append({"t0_s": round(t0, 2), "t1_s": round(t1, 2), "wz_rad_s": round(turn.wz, 4),
                      "vx_m_s": round(float(twists.values[turn.start, 0]), 4), "wheel": wheels.names[worst],
-                     "percent": round(float(deviation[worst]), 3)})
-    worst = max((r["percent"] for r in rows), default=float("nan"))
+                     "percent": round(float(deviation[worst]), 3),
+                     "stalls": int(sum(1 for a in stalls if t0 - settle_s <= a < t1))})
+    worst = max((r["percent"] for r in rows if r["percent"] is not None), default=float("nan"))
     return worst, rows
+
+
+def stalled(t: np.ndarray, dt: float, settle_s: float) -> tuple[np.ndarray, list[float]]:
+    """Ticks not steady because of a stall of the loop (see the module docstring), and the stall times (s)."""
+    gaps = np.diff(t, prepend=t[:1]) > STALL_FACTOR * dt
+    starts = [float(t[k - 1]) for k in np.flatnonzero(gaps)]
+    mask = np.zeros(len(t), dtype=bool)
+    for k in np.flatnonzero(gaps):
+        mask |= (t > t[k - 1]) & (t <= t[k] + settle_s)
+    return mask, starts
 
 
 def summarize_odometry(paths: dict[str, np.ndarray], t: np.ndarray, v: np.ndarray, wheels: SetpointSchedule,

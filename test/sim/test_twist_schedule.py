@@ -79,3 +79,14 @@ def test_final_error_and_path_length():
 
 def test_summary_reports_missing_paths():
     assert "error" in summarize_odometry({}, np.zeros(0), np.zeros((0, 4)), None, None)
+
+
+def test_a_stall_of_the_loop_is_not_a_steady_turn():
+    twists = schedule([[1.0, 0.0, 0.2]] * 80)
+    wheels = wheel_schedule(twists, make_layout(KinematicsParams()), KinematicsParams())
+    t = np.arange(80) * DT
+    t = np.delete(t, [40, 41, 42])  # no tick for 0.4 s ...
+    v = np.tile(wheels.values[0], (len(t), 1))
+    v[(t > 3.95) & (t < 5.2)] *= 0.5  # ... and the wheels slowed down meanwhile (pump ECU neutral)
+    worst, turns = wheel_consistency(t, v, wheels, twists, settle_s=1.5)
+    assert worst == pytest.approx(0.0, abs=1e-9) and turns[0]["stalls"] == 1
