@@ -109,3 +109,30 @@ def test_wheel_state_in_odometry_out(rig):
     assert last.pose.pose.position.x == pytest.approx(2.0 * 0.1 * len(rig.odom), rel=1e-6)
     assert last.twist.twist.linear.x == pytest.approx(2.0)
     assert last.pose.covariance[0] > 0.0
+
+
+def test_cmd_vel_in_odom_out_through_an_ideal_controller(rig):
+    """A fake controller reports the wheel setpoints as its speed estimates: /odom follows /cmd_vel."""
+    latest: dict[str, float] = {}
+    rig.node.create_subscription(JointState, topics.CMD_VEL_SETPOINT,
+                                 lambda m: latest.update(zip(m.name, m.velocity, strict=True)), topics.COMMANDS_QOS)
+
+    def report() -> None:
+        if len(latest) < 4:
+            return
+        msg = DiagnosticArray()
+        msg.header.stamp = rig.node.get_clock().now().to_msg()
+        for w in WHEELS:
+            msg.status.append(DiagnosticStatus(name=f"controller: {w}", values=[
+                KeyValue(key="speed_estimate", value=repr(latest[w])), KeyValue(key="beta", value="5"),
+                KeyValue(key="setpoint", value=repr(latest[w])), KeyValue(key="u", value="0.3")]))
+        rig.state.publish(msg)
+
+    rig.node.create_timer(0.1, report)
+    turn = Twist()
+    turn.linear.x, turn.angular.z = 1.0, 0.2
+    rig.spin(4.0, turn)
+    last = rig.odom[-1].twist.twist
+    assert (last.linear.x, last.linear.y, last.angular.z) == pytest.approx((1.0, 0.0, 0.2), abs=1e-3)
+    q = rig.odom[-1].pose.pose.orientation
+    assert 2 * math.atan2(q.z, q.w) > 0.3  # turned left: about 0.2 rad/s for most of the 4 s
