@@ -71,6 +71,16 @@ ALLOWED = {
     "2 %": "discrepancy acceptance margin of the noise floor (--margin)",
     "3x": "plant benchmark target (<= 3x lfilter)",
     "3×": "plant benchmark target (<= 3x lfilter)",
+    "10 %": "illustration: a wheel 10 % fast (kinematics page)",
+    "2.8 m": "kinematics.wheelbase_m (config, assumed)",
+    "2.0 m": "kinematics.track_front_m / track_rear_m (config, assumed)",
+    "124 s": "length of the field_pass twist profile (config/profiles.yaml)",
+    "6 m": "headland turn radius of field_pass (config/profiles.yaml)",
+    "4.5 m": "turn radius of orchard_rows (config/profiles.yaml)",
+    "0.5 %": "odometry position-error target (issue 13)",
+    "4.5 s": "start of a turn's steady part after a reversal (orchard_rows definition)",
+    "2.6 s": "length of that steady window (orchard_rows definition)",
+    "1.0 s": "diagnostics_period default",
 }
 
 

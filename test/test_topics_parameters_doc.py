@@ -70,7 +70,9 @@ def test_every_declared_parameter_is_documented(declared):
 
 
 TOPICS = [topics.SETPOINT, topics.MEASURED_SPEED, topics.ENGINE_SPEED, topics.PUMP_COMMAND, topics.WHEEL_STATE,
-          topics.BUS_HEALTH, topics.DIAGNOSTICS, "/clock", topics.TRUE_SPEED, topics.wheel_setpoint("<wheel>")]
+          topics.BUS_HEALTH, topics.DIAGNOSTICS, "/clock", topics.TRUE_SPEED, topics.wheel_setpoint("<wheel>"),
+          topics.CMD_VEL, topics.CMD_VEL_SETPOINT, topics.STEERING_SETPOINT, topics.ODOM, topics.ODOM_UNCORRECTED,
+          topics.TRUE_POSE]
 
 
 @pytest.mark.parametrize("page", [PAGE, README], ids=lambda p: p.name)
