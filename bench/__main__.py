@@ -2,7 +2,12 @@
 
 Each module ``bench/bench_<name>.py`` provides ``TITLE`` (str) and ``run(args) -> list[dict]``
 (one dict per table row; keys are the columns). They are discovered, not listed here.
+``run`` may instead return a dict with the ``rows``, optional further ``tables`` (name -> rows,
+printed after the main table) and any other keys, which are stored with the rows.
 ``--quick`` asks every benchmark for a smaller, faster run (used by the tests).
+
+The JSON file is merged, not rewritten: only the entries of the benchmarks that ran are
+replaced (``benchmarks.<name>``), the others are kept as they were.
 """
 
 from __future__ import annotations
@@ -40,6 +45,16 @@ def _cell(value: object) -> str:
     return str(value)
 
 
+def merged(path: Path, report: dict) -> dict:
+    """``report`` with the benchmarks of an existing results file that did not run this time."""
+    try:
+        previous = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return report
+    benchmarks = {**previous.get("benchmarks", {}), **report["benchmarks"]}
+    return {**previous, **report, "benchmarks": benchmarks}
+
+
 def main(argv: list[str] | None = None) -> int:
     modules = discover()
     parser = argparse.ArgumentParser(prog="./run bench", description=__doc__.splitlines()[0])
@@ -54,12 +69,14 @@ def main(argv: list[str] | None = None) -> int:
         module = modules[name]
         print(f"\n== {module.TITLE} ==", flush=True)
         start = time.perf_counter()
-        rows = module.run(args)
-        print(format_table(rows))
-        report["benchmarks"][name] = {"title": module.TITLE, "rows": rows,
-                                      "wall_s": round(time.perf_counter() - start, 2)}
+        outcome = module.run(args)
+        extra = outcome if isinstance(outcome, dict) else {"rows": outcome}
+        print(format_table(extra["rows"]))
+        for table, rows in extra.get("tables", {}).items():
+            print(f"\n-- {table} --\n{format_table(rows)}")
+        report["benchmarks"][name] = {"title": module.TITLE, **extra, "wall_s": round(time.perf_counter() - start, 2)}
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(report, indent=2))
+    args.json.write_text(json.dumps(merged(args.json, report), indent=2))
     print(f"\nresults written to {args.json}")
     return 0
 

@@ -184,6 +184,65 @@ class ControlParams(Validated):
 
 
 @dataclass(frozen=True)
+class GapAwareParams(Validated):
+    """Tuning of the ``gap_aware`` controller (control/gap_aware.py and its pieces).
+
+    k_i: integral gain while the gap is closed, u per m/s per sample at schedule_rpm (eq. 6's
+    role; frozen while the gap is open); ff_time_constant: s, time constant the dynamic
+    feedforward gives the model speed towards the setpoint (0 = deadbeat inversion of eq. 1);
+    ramp_slope_max: m/s^2, the largest setpoint slope treated as a known ramp (steeper
+    changes are steps); evidence_window: s of encoder and model travel the gap state looks
+    at; confirm_travel: m of sensor travel inside that window that counts as pulses being
+    back; open_travel: m of model travel inside the window without a single pulse that
+    means the gap is open; min_travel_fraction: share of the backlash estimate the model
+    must have travelled after a reversal before pulses count (earlier ones are the old
+    motion's tail); fault_factor: model travel after a reversal, in backlash estimates, from
+    which missing pulses are a fault; backlash_rate: share of (measured - estimate) taken per
+    reversal; backlash_min/max_factor: bounds of the estimate, times the configured backlash;
+    gain_rate: share of (measured/model - correction) taken per sample; gain_min/max: bounds of
+    the gain correction; gain_min_speed: m/s, slowest model speed the gain is estimated at;
+    gain_steady: largest change of the model speed per sample, as a fraction of it, for a
+    sample to count as steady.
+    """
+
+    k_i: float = 0.04
+    ff_time_constant: float = 0.05
+    ramp_slope_max: float = 3.0
+    evidence_window: float = 0.5
+    confirm_travel: float = 0.005
+    open_travel: float = 0.03
+    min_travel_fraction: float = 0.25
+    fault_factor: float = 3.0
+    backlash_rate: float = 0.5
+    backlash_min_factor: float = 0.25
+    backlash_max_factor: float = 2.0
+    gain_rate: float = 0.02
+    gain_min: float = 0.5
+    gain_max: float = 1.5
+    gain_min_speed: float = 0.2
+    gain_steady: float = 0.02
+
+    BOUNDS: ClassVar[dict[str, Bound]] = {
+        "k_i": Bound(0.0, 10.0),
+        "ff_time_constant": Bound(0.0, 10.0),
+        "ramp_slope_max": Bound(0.0, 100.0),
+        "evidence_window": Bound(0.0, 10.0, open_lo=True),
+        "confirm_travel": Bound(0.0, 1.0, open_lo=True),
+        "open_travel": Bound(0.0, 10.0, open_lo=True),
+        "min_travel_fraction": Bound(0.0, 1.0),
+        "fault_factor": Bound(1.0, 100.0, open_lo=True),
+        "backlash_rate": Bound(0.0, 1.0),
+        "backlash_min_factor": Bound(0.0, 1.0, open_lo=True),
+        "backlash_max_factor": Bound(1.0, 100.0),
+        "gain_rate": Bound(0.0, 1.0),
+        "gain_min": Bound(0.0, 1.0, open_lo=True),
+        "gain_max": Bound(1.0, 100.0),
+        "gain_min_speed": Bound(0.0, 100.0, open_lo=True),
+        "gain_steady": Bound(0.0, 1.0),
+    }
+
+
+@dataclass(frozen=True)
 class EngineParams(Validated):
     """Engine speed range (rpm) used for plausibility checks and profiles."""
 
@@ -198,13 +257,15 @@ class EngineParams(Validated):
 
 @dataclass(frozen=True)
 class SystemConfig:
-    """Everything the core needs: sample time (s), wheels by name, encoder, control gains."""
+    """Everything the core needs: sample time (s), wheels by name, encoder, control gains
+    (the paper's in ``control``, the gap_aware variant's in ``gap_aware``)."""
 
     sample_time: float
     wheels: dict[str, WheelParams]
     encoder: EncoderParams = field(default_factory=EncoderParams)
     control: ControlParams = field(default_factory=ControlParams)
     engine: EngineParams = field(default_factory=EngineParams)
+    gap_aware: GapAwareParams = field(default_factory=GapAwareParams)
 
     @property
     def wheel_names(self) -> list[str]:
@@ -239,6 +300,7 @@ def system_from_mapping(data: Mapping[str, Any], where: str = "") -> SystemConfi
         encoder=EncoderParams.from_mapping(data.get("encoder", {}), f"{prefix}encoder"),
         control=ControlParams.from_mapping(data.get("control", {}), f"{prefix}control"),
         engine=EngineParams.from_mapping(data.get("engine", {}), f"{prefix}engine"),
+        gap_aware=GapAwareParams.from_mapping(data.get("gap_aware", {}), f"{prefix}gap_aware"),
     )
 
 

@@ -21,6 +21,10 @@ decaying transient; a gain counts as oscillating when most noise realisations (r
 The margin gain is the smallest grid factor from which every larger factor oscillates. The
 limit-cycle frequency is the peak of the spectrum (Hann window, zero padded) of the true
 speed over that window at the margin gain, averaged over the realisations.
+
+The same search measures other designs with ``variant``: for ``gap_aware`` the whole
+controller runs (gap state, estimates, eq. 5 limits) and G scales its integral gain
+(``GapAwareParams.k_i``); the paper's number is the default ``stiff`` loop above.
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hydrodrive_ros.parameters import ControlParams, EncoderParams, WheelParams
+from hydrodrive_ros.parameters import ControlParams, EncoderParams, GapAwareParams, WheelParams
 from hydrodrive_ros.sim import metrics
 from hydrodrive_ros.sim.closed_loop import simulate_closed_loop
 
@@ -82,6 +86,16 @@ def margin_from_grid(factors: np.ndarray, oscillating: np.ndarray, frequency: np
     return round(float(factors[first]), 4), round(float(frequency[first]), 4)
 
 
+def scaled_gains(control: ControlParams, gap_aware: GapAwareParams, variant: str,
+                 factor: float) -> tuple[ControlParams, GapAwareParams]:
+    """The gains at factor G: eq. 6's k_i x G for both paper modes (the margin loop has no soft
+    mode), or gap_aware's k_i x G."""
+    if variant == "gap_aware":
+        return control, dataclasses.replace(gap_aware, k_i=factor * gap_aware.k_i)
+    return dataclasses.replace(control, k_i_stiff=factor * control.k_i_stiff,
+                               k_i_soft=factor * control.k_i_stiff), gap_aware
+
+
 def dominant_frequency(x: np.ndarray, dt: float, pad: int = 16384) -> np.ndarray:
     """Peak of the Hann-windowed, zero-padded spectrum of each column (rad/s), mean removed."""
     x = np.asarray(x, dtype=float)
@@ -111,6 +125,8 @@ def margin_search(
     encoder: EncoderParams | None = None,
     seed: int = 1,
     progress: bool = False,
+    variant: str = "stiff",
+    gap_aware: GapAwareParams | None = None,
 ) -> MarginResult:
     """Simulate the loop for every gain factor (levels x realisations as rows of one run)."""
     factors = np.asarray(np.arange(1.0, 3.001, 0.05) if factors is None else factors, dtype=float)
@@ -125,10 +141,9 @@ def margin_search(
     for i, factor in enumerate(factors):
         if progress:
             print(f"analyze: margin search {i + 1}/{len(factors)} (G = {factor:.2f})", file=sys.stderr, flush=True)
-        scaled = dataclasses.replace(control, k_i_stiff=factor * control.k_i_stiff,
-                                     k_i_soft=factor * control.k_i_stiff)
-        res = simulate_closed_loop(r, engine_rpm / 60.0, [wheel] * r.shape[1], scaled, dt=dt, variant="stiff",
-                                   encoder=encoder, noise=True, seed=seed)
+        scaled, tuning = scaled_gains(control, gap_aware or GapAwareParams(), variant, factor)
+        res = simulate_closed_loop(r, engine_rpm / 60.0, [wheel] * r.shape[1], scaled, dt=dt, variant=variant,
+                                   encoder=encoder, noise=True, seed=seed, gap_aware=tuning)
         found = metrics.limit_cycle(res.r, res.v, dt, settle_s=SETTLE_S).reshape(len(levels), realisations)
         v = res.v[window]
         osc[i] = found.sum(axis=1) * 2 > realisations
@@ -142,5 +157,6 @@ def margin_search(
     if margin is not None:
         at = results[int(np.argmin(np.abs(factors - margin)))]
         example = {"factor": margin, "t": at.t, "r": at.r[:, 0], "v": at.v[:, 0], "u": at.u[:, 0]}
-    loop_gain = None if margin is None else round(margin * control.k_i_stiff * wheel.K * control.schedule_rpm / 60.0, 4)
+    k_i = (gap_aware or GapAwareParams()).k_i if variant == "gap_aware" else control.k_i_stiff
+    loop_gain = None if margin is None else round(margin * k_i * wheel.K * control.schedule_rpm / 60.0, 4)
     return MarginResult(margin, frequency, loop_gain, factors, osc, amp, freq, levels, example)

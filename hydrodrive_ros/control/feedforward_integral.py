@@ -45,7 +45,12 @@ class FeedforwardIntegral:
         inverse = self.schedule(omega)
         unlimited = np.asarray(r) * inverse / self.K + self.omega_ref * inverse * self.integral
         u = np.clip(unlimited, lo, hi)
-        error = np.asarray(r) - np.asarray(y)
-        pushes_out = ((unlimited >= hi) & (error > 0.0)) | ((unlimited <= lo) & (error < 0.0))
-        self.integral = np.where(pushes_out, self.integral, self.integral + k_i * error)
+        self.integral = conditional_integration(self.integral, np.asarray(r) - np.asarray(y), unlimited, lo, hi, k_i)
         return u
+
+
+def conditional_integration(integral, error, unlimited, lo, hi, k_i) -> np.ndarray:
+    """integral + k_i error, except where the unlimited output sits on a limit and the error
+    pushes further into it (anti-windup by conditional integration)."""
+    pushes_out = ((unlimited >= hi) & (error > 0.0)) | ((unlimited <= lo) & (error < 0.0))
+    return np.where(pushes_out, integral, integral + k_i * error)

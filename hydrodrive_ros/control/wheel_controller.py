@@ -2,7 +2,14 @@
 the feedforward-integral controller (Fig. 5), for any number of wheels at once.
 
 Variants: ``three_mode`` (the paper's design), ``stiff`` (C_stiff on [-1, 1] always) and
-``soft`` (C_soft on [-1, 1] always), the last two for comparison.
+``soft`` (C_soft on [-1, 1] always), the last two for comparison, and ``gap_aware``
+(``gap_aware.GapAwareController``: gap state from the measurement, online backlash and gain
+estimates, gated integrator, dynamic feedforward, eq. 5's limits).
+
+Every variant reports the gap the same way: ``gap_open`` and ``gap_travel`` (m of model
+travel since the gap last opened) come from eq. 4's observer for the paper's variants (open
+while beta <= 1, travel since the setpoint changed sign) and from the measurement-based gap
+state for gap_aware; the paper's variants report the configured backlash and gain 1.
 
 A setpoint of exactly 0 commands neutral (u = 0) and freezes the integrator: a hydrostatic
 drive holds the wheel at standstill with the swashplate centred, and the unsigned
@@ -17,22 +24,31 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydrodrive_ros.control.feedforward_integral import FeedforwardIntegral
+from hydrodrive_ros.control.gap_aware import GapAwareController
 from hydrodrive_ros.control.observer import BacklashObserver
 from hydrodrive_ros.control.sign_estimate import SignEstimator
 from hydrodrive_ros.control.switching import Mode, mode_gain, mode_limits, select_mode
-from hydrodrive_ros.parameters import ControlParams, WheelParams
+from hydrodrive_ros.parameters import ControlParams, GapAwareParams, WheelParams
 
-VARIANTS = ("three_mode", "stiff", "soft")
+VARIANTS = ("three_mode", "stiff", "soft", "gap_aware")
+PAPER_VARIANTS = ("three_mode", "stiff", "soft")
 
 
 @dataclass
 class ControlStep:
-    """One tick's result per wheel: command u, Mode, observer beta, signed speed estimate (m/s)."""
+    """One tick's result per wheel: command u, Mode, observer beta, signed speed estimate (m/s),
+    and the gap: open or not, model travel since it opened (m), backlash estimate (m), gain
+    correction, and whether the pulses failed to return (a fault, gap_aware only)."""
 
     u: np.ndarray
     mode: np.ndarray
     beta: np.ndarray
     speed: np.ndarray
+    gap_open: np.ndarray
+    gap_travel: np.ndarray
+    backlash_estimate: np.ndarray
+    gain_correction: np.ndarray
+    fault: np.ndarray
 
 
 class WheelSpeedController:
@@ -44,6 +60,8 @@ class WheelSpeedController:
         control: ControlParams,
         dt: float,
         variant: str = "three_mode",
+        gap_aware: GapAwareParams | None = None,
+        sample_time: float = 0.1,
     ) -> None:
         if variant not in VARIANTS:
             raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
@@ -52,19 +70,27 @@ class WheelSpeedController:
         self.sign = SignEstimator(wheels)
         self.observer = BacklashObserver(wheels, dt)
         self.law = FeedforwardIntegral(wheels, control.schedule_rpm / 60.0)
+        self.gap_aware = (GapAwareController(wheels, control, gap_aware or GapAwareParams(), dt, sample_time)
+                          if variant == "gap_aware" else None)
         self.u = np.zeros(self.n)
         self.omega = np.zeros(self.n)
 
-    def set_control(self, control: ControlParams) -> None:
-        """New gains, epsilon and schedule; they apply from the next step, state is kept."""
+    def set_control(self, control: ControlParams, gap_aware: GapAwareParams | None = None) -> None:
+        """New gains, epsilon and schedule (and gap_aware tuning); they apply from the next step,
+        state and estimates are kept."""
         self.control = control
         self.law.omega_ref = control.schedule_rpm / 60.0
+        if self.gap_aware is not None:
+            self.gap_aware.set_params(control, gap_aware or self.gap_aware.params)
 
     def reset(self, mask: np.ndarray | None = None) -> None:
-        """Start over (all wheels, or where ``mask`` is true): soft mode, gap uncertain, u = 0."""
+        """Start over (all wheels, or where ``mask`` is true): soft mode, gap uncertain, u = 0;
+        gap_aware's backlash and gain estimates return to the configured values."""
         index = slice(None) if mask is None else mask
         for part in (self.sign, self.observer, self.law):
             part.reset(mask)
+        if self.gap_aware is not None:
+            self.gap_aware.reset(mask)
         self.u[index] = 0.0
         self.omega[index] = 0.0
 
@@ -75,10 +101,13 @@ class WheelSpeedController:
             return np.full(self.n, Mode.SOFT)
         return np.where(r < 0.0, Mode.STIFF_REVERSE, Mode.STIFF_FORWARD)
 
-    def step(self, r, y_unsigned, omega) -> ControlStep:
-        """Command for setpoints r (m/s), unsigned measured speeds (m/s), engine speed (rev/s)."""
+    def step(self, r, y_unsigned, omega, valid=None) -> ControlStep:
+        """Command for setpoints r (m/s), unsigned measured speeds (m/s), engine speed (rev/s);
+        ``valid`` (gap_aware only) is false where the measurement is known to be invalid."""
         r = np.broadcast_to(np.asarray(r, dtype=float), (self.n,))
         omega = np.broadcast_to(np.asarray(omega, dtype=float), (self.n,))
+        if self.gap_aware is not None:
+            return self._step_gap_aware(r, y_unsigned, omega, valid)
         speed = self.sign.update(self.u) * np.asarray(y_unsigned, dtype=float)
         beta = self.observer.update(r, self.u, self.omega)
         mode = self._mode(beta, r)
@@ -92,4 +121,12 @@ class WheelSpeedController:
         self.law.integral = np.where(moving, self.law.integral, frozen)
         self.u = np.where(moving, u, 0.0)
         self.omega = omega.copy()
-        return ControlStep(self.u.copy(), mode, beta, speed)
+        return ControlStep(self.u.copy(), mode, beta, speed, gap_open=beta <= 1.0,
+                           gap_travel=self.observer.travel.copy(), backlash_estimate=self.observer.alpha.copy(),
+                           gain_correction=np.ones(self.n), fault=np.zeros(self.n, dtype=bool))
+
+    def _step_gap_aware(self, r, y_unsigned, omega, valid) -> ControlStep:
+        tick = self.gap_aware.step(r, y_unsigned, omega, valid)
+        self.u, self.omega = tick.u.copy(), omega.copy()
+        return ControlStep(tick.u, tick.mode, tick.beta, tick.speed, tick.gap_open, tick.gap_travel,
+                           tick.backlash_estimate, tick.gain_correction, tick.fault)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydrodrive_ros.control.wheel_controller import WheelSpeedController
-from hydrodrive_ros.parameters import ControlParams, EncoderParams, PlantEffects, WheelParams
+from hydrodrive_ros.parameters import ControlParams, EncoderParams, GapAwareParams, PlantEffects, WheelParams
 from hydrodrive_ros.plant.encoder import speed_from_pulses
 from hydrodrive_ros.plant.wheel_plant import Plant
 
@@ -34,6 +34,9 @@ class ClosedLoopResult:
     mode: np.ndarray
     beta: np.ndarray
     dt: float
+    gap_open: np.ndarray | None = None  # the controller's gap state (eq. 4 for the paper's variants)
+    backlash_estimate: np.ndarray | None = None  # m
+    gain_correction: np.ndarray | None = None
 
 
 def _as_columns(x: np.ndarray | float, steps: int, n: int) -> np.ndarray:
@@ -57,26 +60,34 @@ def simulate_closed_loop(
     seed: int | None = 0,
     substeps: int = 1,
     initial_gap: float = 0.0,
+    plant_wheels: Sequence[WheelParams] | None = None,
+    gap_aware: GapAwareParams | None = None,
 ) -> ClosedLoopResult:
     """Run the controller against the plant; ``setpoint`` is (steps,) or (steps, wheels).
 
     ``substeps`` > 1 steps the plant finer than the controller (as plant_sim does).
+    ``plant_wheels`` (default: ``wheels``) are the true plant's parameters where they differ
+    from the model the controller is given (robustness studies); ``gap_aware`` is the tuning
+    of that variant (default: GapAwareParams()).
     """
     n = len(wheels)
     steps = np.asarray(setpoint).shape[0]
     r = _as_columns(setpoint, steps, n)
     omega = _as_columns(omega_rev_s, steps, n)
     encoder = encoder or EncoderParams()
-    plant = Plant(wheels, dt / substeps, sample_time=dt, encoder=encoder, effects=effects,
-                  noise=noise, rng=seed, initial_gap=initial_gap)
-    controller = WheelSpeedController(wheels, control, dt, variant)
-    out = {key: np.zeros((steps, n)) for key in ("u", "y", "v", "speed", "mode", "beta")}
+    if plant_wheels is not None and len(plant_wheels) != n:
+        raise ValueError(f"plant_wheels: {len(plant_wheels)} wheels for a controller of {n}")
+    plant = Plant(wheels if plant_wheels is None else plant_wheels, dt / substeps, sample_time=dt, encoder=encoder,
+                  effects=effects, noise=noise, rng=seed, initial_gap=initial_gap)
+    controller = WheelSpeedController(wheels, control, dt, variant, gap_aware)
+    ticked = ("u", "mode", "beta", "speed", "gap_open", "backlash_estimate", "gain_correction")
+    out = {key: np.zeros((steps, n)) for key in ("y", "v", *ticked)}
     pulses = np.zeros(n, dtype=np.int64)
     position = np.zeros(n)
     y = np.zeros(n)
     for k in range(steps):
         tick = controller.step(r[k], y, omega[k])
-        for key in ("u", "mode", "beta", "speed"):
+        for key in ticked:
             out[key][k] = getattr(tick, key)
         out["y"][k] = y
         out["v"][k] = (plant.position - position) / dt
@@ -86,6 +97,7 @@ def simulate_closed_loop(
         y = speed_from_pulses(trace.pulses - pulses, dt, encoder)
         pulses = trace.pulses
     t = np.arange(steps) * dt
+    out["gap_open"] = out["gap_open"].astype(bool)
     return ClosedLoopResult(t=t, r=np.array(r), dt=dt, **out)
 
 

@@ -74,3 +74,25 @@ def limit_cycle(r: np.ndarray, v: np.ndarray, dt: float, *, settle_s: float = 4.
                 continue
             found[j] |= sustained_oscillation(segment, threshold_m_s + 0.1 * abs(level))
     return found
+
+
+def step_overshoot(r: np.ndarray, v: np.ndarray, min_step: float = 0.5) -> np.ndarray:
+    """Worst step overshoot per column, as a fraction of the step (0 if there is no such step).
+
+    A step is a setpoint change of at least ``min_step`` m/s from one sample to the next to a
+    non-zero value; its overshoot is the largest excursion of the true speed ``v`` past the
+    new setpoint, in the step's direction, until the setpoint changes again.
+    """
+    r = np.asarray(r, dtype=float).reshape(len(r), -1)
+    v = np.asarray(v, dtype=float).reshape(len(v), -1)
+    worst = np.zeros(r.shape[1])
+    for j in range(r.shape[1]):
+        change = np.flatnonzero(np.diff(r[:, j]) != 0.0) + 1
+        ends = np.append(change[1:], len(r))
+        for start, stop in zip(change, ends, strict=True):
+            new, step = r[start, j], r[start, j] - r[start - 1, j]
+            if abs(step) < min_step or new == 0.0:
+                continue
+            excursion = np.max((v[start:stop, j] - new) * np.sign(step))
+            worst[j] = max(worst[j], max(float(excursion), 0.0) / abs(step))
+    return worst

@@ -2,7 +2,8 @@
 
 The paper's Fig. 6 shows the closed loop on ramp-type setpoints (left) and steps (right);
 their shapes are in ``config/profiles.yaml``. ``paper_ramp_step`` is the ramps followed by
-the steps, the profile the demo and the integration tests drive.
+the steps, the profile the demo and the integration tests drive. A profile of kind ``join``
+plays its ``parts`` one after the other (each part's first sample dropped after the first).
 """
 
 from __future__ import annotations
@@ -58,7 +59,12 @@ def load(name: str, dt: float, path: str | Path = PROFILES_FILE) -> np.ndarray:
     if name not in document:
         raise ParameterError(f"{path}: no profile named {name!r} (have: {', '.join(document)}, paper_ramp_step)")
     spec = document[name]
+    if spec.get("kind") == "join":
+        parts = [load(part, dt, path) for part in spec.get("parts", [])]
+        if not parts or name in spec["parts"]:
+            raise ParameterError(f"{path}: {name}.parts must name other profiles")
+        return np.concatenate([parts[0], *(p[1:] for p in parts[1:])])
     kinds = {"ramp": ramp, "steps": steps}
     if spec.get("kind") not in kinds:
-        raise ParameterError(f"{path}: {name}.kind must be one of {sorted(kinds)}")
+        raise ParameterError(f"{path}: {name}.kind must be one of {sorted([*kinds, 'join'])}")
     return kinds[spec["kind"]](spec["points"], dt)
