@@ -19,6 +19,23 @@
       k_i_soft: 0.04              # eq. 7
       epsilon: 0.005              # eq. 5, smallest |u| in a stiff mode
       schedule_rpm: 745.0         # rpm at which the gains hold; feedback scaled by schedule_rpm/rpm
+    gap_aware:                    # the gap_aware variant (docs/gap_aware_controller.md); ranges in parameters.py
+      k_i: 0.04                   # integral gain while the gap is closed, u per (m/s) per sample
+      ff_time_constant: 0.05      # s, feedforward towards the setpoint (0 = deadbeat inversion of eq. 1)
+      ramp_slope_max: 3.0         # m/s^2, steeper setpoint changes are steps (not extrapolated)
+      evidence_window: 0.5        # s of encoder and model travel the gap state looks at
+      confirm_travel: 0.005       # m of sensor travel in the window = pulses are back (3 pulses)
+      open_travel: 0.03           # m of model travel in the window without a pulse = gap open
+      min_travel_fraction: 0.25   # of the backlash estimate, travelled before returning pulses count
+      fault_factor: 3.0           # backlash estimates of model travel without pulses -> fault (ERROR)
+      backlash_rate: 0.5          # share of (measured - estimate) taken per reversal
+      backlash_min_factor: 0.25   # estimate bounds, times the configured backlash
+      backlash_max_factor: 2.0
+      gain_rate: 0.02             # share of (measured/model - correction) per steady sample (5 s)
+      gain_min: 0.5               # gain correction bounds
+      gain_max: 1.5
+      gain_min_speed: 0.2         # m/s, slowest model speed the gain is estimated at
+      gain_steady: 0.02           # largest model speed change per sample (fraction) of a steady sample
     engine:
       idle_rpm: 740.0
       max_rpm: 2500.0
@@ -38,7 +55,7 @@
 controller:
   ros__parameters:
     mode: closed_loop             # closed_loop (speed control) | open_loop (play open_loop_file)
-    variant: three_mode           # three_mode (the paper) | stiff | soft; read-only
+    variant: gap_aware            # gap_aware (default) | three_mode (the paper) | stiff | soft; read-only
     max_speed: 4.0                # m/s, |setpoint| limit (clamped, reported); open loop aborts beyond it
     max_accel: 10.0               # m/s^2, limit on setpoint changes
     setpoint_timeout: 0.5         # s without a setpoint before it ramps to zero ...

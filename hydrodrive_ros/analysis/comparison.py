@@ -1,4 +1,5 @@
-"""Fig. 6: the closed loop on the paper's ramp and step setpoints, three controller variants.
+"""Fig. 6: the closed loop on the paper's ramp and step setpoints, three controller variants
+(and any further ones asked for, e.g. gap_aware, beside them).
 
 Each variant (stiff only, soft only, three-mode) runs on ``profiles.load('paper_ramp')`` and
 ``profiles.load('paper_steps')`` (both as columns of one batch run per variant) with the
@@ -13,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hydrodrive_ros.parameters import ControlParams, EncoderParams, WheelParams
+from hydrodrive_ros.parameters import ControlParams, EncoderParams, GapAwareParams, WheelParams
 from hydrodrive_ros.sim import metrics, profiles
 from hydrodrive_ros.sim.closed_loop import ClosedLoopResult, simulate_closed_loop
 
@@ -56,13 +57,15 @@ def compare(
     dt: float = 0.1,
     encoder: EncoderParams | None = None,
     seed: int = 3,
+    variants: tuple[str, ...] = VARIANTS_COMPARED,
+    gap_aware: GapAwareParams | None = None,
 ) -> Comparison:
     series = [profiles.load(name, dt) for name in PROFILES]
     steps = max(len(s) for s in series)
     r = np.column_stack([np.pad(s, (0, steps - len(s)), mode="edge") for s in series])
     results = {
         variant: simulate_closed_loop(r, engine_rpm / 60.0, [wheel] * len(PROFILES), control, dt=dt,
-                                      variant=variant, encoder=encoder, noise=True, seed=seed)
-        for variant in VARIANTS_COMPARED
+                                      variant=variant, encoder=encoder, noise=True, seed=seed, gap_aware=gap_aware)
+        for variant in variants
     }
     return Comparison(results, {name: len(s) for name, s in zip(PROFILES, series, strict=True)})

@@ -15,7 +15,7 @@ from hydrodrive_ros.analysis.comparison import PROFILES, Comparison
 from hydrodrive_ros.analysis.describing_function import DEFAULT_DT, DescribingFunction, sensor_path
 from hydrodrive_ros.analysis.margin import MarginResult
 
-VARIANT_LABELS = {"stiff": "stiff only", "soft": "soft only", "three_mode": "three-mode"}
+VARIANT_LABELS = {"stiff": "stiff only", "soft": "soft only", "three_mode": "three-mode", "gap_aware": "gap-aware"}
 
 
 def _save(fig, path: Path) -> Path:
@@ -96,7 +96,8 @@ def bode_png(b: BodeResult, path: Path) -> Path:
 
 
 def comparison_png(c: Comparison, path: Path) -> Path:
-    fig, axes = plt.subplots(3, 2, figsize=(12, 8), sharex="col")
+    rows = len(c.results)
+    fig, axes = plt.subplots(rows, 2, figsize=(12, 8 * rows / 3), sharex="col", squeeze=False)
     figures = c.figures()
     for i, (variant, res) in enumerate(c.results.items()):
         for j, name in enumerate(PROFILES):

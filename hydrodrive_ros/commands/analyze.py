@@ -11,13 +11,15 @@ from pathlib import Path
 import numpy as np
 
 from hydrodrive_ros.analysis.bode import bode
-from hydrodrive_ros.analysis.comparison import compare
+from hydrodrive_ros.analysis.comparison import VARIANTS_COMPARED, compare
 from hydrodrive_ros.analysis.describing_function import describing_function
 from hydrodrive_ros.analysis.margin import margin_search
+from hydrodrive_ros.control.wheel_controller import PAPER_VARIANTS, VARIANTS
 from hydrodrive_ros.errors import UserError
 from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_system
 
 HELP = "reproduce the paper's analysis: describing function, margin gain, Bode diagram, controller comparison"
+PAPER_DEFAULT = "three_mode"  # --variant default: the paper's analysis only
 
 DF_OMEGAS = (0.5, 1.0, 2.0, 4.0, 8.0)  # rad/s
 
@@ -30,6 +32,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", type=Path, help="write the results to this JSON file")
     parser.add_argument("--plots", type=Path, help="write PNG figures into this directory")
     parser.add_argument("--quick", action="store_true", help="coarser grids (margin step 0.1, fewer frequencies)")
+    parser.add_argument("--variant", choices=VARIANTS, default=PAPER_DEFAULT,
+                        help="also analyse this controller variant beside the paper's: its margin gain (same "
+                             "search, G on its integral gain) and its row in the comparison (default: "
+                             "%(default)s, the paper's analysis only)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,8 +63,10 @@ def run(args: argparse.Namespace) -> int:
                            progress=True, **common)
     omegas = np.logspace(-1, 1, 17 if args.quick else 41)
     bode_result = bode(wheel, system.control, omegas_rad_s=omegas, progress=True, **common)
+    extra = () if args.variant in PAPER_VARIANTS else (args.variant,)
     _progress("closed-loop comparison (Fig. 6)")
-    comparison = compare(wheel, system.control, **common)
+    comparison = compare(wheel, system.control, variants=VARIANTS_COMPARED + extra, gap_aware=system.gap_aware,
+                         **common)
     closed_loop = comparison.figures()
 
     report = {
@@ -72,6 +80,13 @@ def run(args: argparse.Namespace) -> int:
         "describing_function": df.to_json(),
         "closed_loop": closed_loop,
     }
+    if extra:
+        _progress(f"margin search for {args.variant}")
+        other = margin_search(wheel, system.control, factors=factors * variant_factor_scale(system, args.variant),
+                              realisations=1 if args.quick else 3, variant=args.variant,
+                              gap_aware=system.gap_aware, **common)
+        report["variant"] = {"name": args.variant, "margin_gain": other.margin_gain,
+                             "limit_cycle_rad_s": other.limit_cycle_rad_s, "margin": other.to_json()}
     print(summary(report))
     if args.json:
         try:
@@ -110,7 +125,20 @@ def summary(report: dict) -> str:
     for variant, row in report["closed_loop"].items():
         lines.append(f"{variant:<12} {row['iae_m']:>8.3f} {row['sign_changes']:>9d} "
                      f"{'yes' if row['limit_cycle'] else 'no':>12}")
+    if "variant" in report:
+        v = report["variant"]
+        grid = v["margin"]["factors"]
+        lines.append(f"margin gain of {v['name']} (factor on its integral gain): "
+                     f"{_fmt(v['margin_gain']) if v['margin_gain'] is not None else f'> {grid[-1]:g} (none found)'}")
     return "\n".join(lines)
+
+
+def variant_factor_scale(system, variant: str) -> float:
+    """Gap_aware's integral gain is below eq. 6's: its margin grid spans the same loop gains
+    (factor x k_i) as the paper's grid does on 0.16."""
+    if variant != "gap_aware" or system.gap_aware.k_i <= 0.0:
+        return 1.0
+    return max(1.0, system.control.k_i_stiff / system.gap_aware.k_i)
 
 
 def _fmt(value) -> str:

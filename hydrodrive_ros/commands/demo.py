@@ -80,6 +80,10 @@ def run(args: argparse.Namespace) -> int:
           f"{summary['bus_frames']} CAN frames, setpoint sign changes: {summary['setpoint_sign_changes']}")
     print(outcome.table)
     core = ", ".join(f"{name} {row['iae_m']:.3f}" for name, row in summary["core_simulation"].items())
-    print(f"core simulation of the same profile, IAE m: {core}")
+    print(f"controller variant {summary['variant']}; core simulation of the same profile, IAE m: {core}")
+    paper = summary["paper_core_simulation"]
+    core = ", ".join(f"{name} {row['iae_m']:.3f} ({row['overshoot_percent']:.0f} % overshoot)"
+                     for name, row in paper["wheels"].items())
+    print(f"the paper's {paper['variant']} in the same core simulation, IAE m: {core}")
     print("wrote " + ", ".join(str(p) for p in outcome.paths.values()))
     return 0

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from hydrodrive_ros.control.wheel_controller import VARIANTS
+from hydrodrive_ros.loop.control_loop import configured_variant
 from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_system
 from hydrodrive_ros.sim import metrics, profiles
 from hydrodrive_ros.sim.closed_loop import simulate_closed_loop
@@ -21,17 +22,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", default=str(DEFAULT_CONFIG), help="parameter YAML (default: %(default)s)")
     parser.add_argument("--profile", default="paper_ramp_step", help="setpoint profile name (config/profiles.yaml)")
     parser.add_argument("--engine-rpm", type=float, default=1500.0, help="engine speed, rpm (default: %(default)s)")
-    parser.add_argument("--variant", choices=VARIANTS, default="three_mode")
+    parser.add_argument("--variant", choices=VARIANTS,
+                        help="controller variant (default: the controller's variant in --config, gap_aware)")
     parser.add_argument("--seed", type=int, default=0, help="noise seed")
     parser.add_argument("--json", type=Path, help="write the per-wheel figures to this file")
 
 
 def run(args: argparse.Namespace) -> int:
     system = load_system(args.config)
+    args.variant = args.variant or configured_variant(args.config)
     setpoint = profiles.load(args.profile, system.sample_time)
     result = simulate_closed_loop(setpoint, args.engine_rpm / 60.0, system.wheel_list, system.control,
                                   dt=system.sample_time, variant=args.variant, encoder=system.encoder,
-                                  seed=args.seed)
+                                  seed=args.seed, gap_aware=system.gap_aware)
     rows = summarize(result, system.wheel_names)
     print(f"{args.variant} control, profile {args.profile} ({len(setpoint) * system.sample_time:.0f} s), "
           f"engine {args.engine_rpm:.0f} rpm, sign changes of the setpoint: "

@@ -42,17 +42,13 @@ from hydrodrive_ros.parameters import ControlParams, GapAwareParams, WheelParams
 
 @dataclass
 class GapAwareStep:
-    """One sample's decision per wheel: command, mode, beta, signed speed (m/s) and the estimates."""
+    """One sample's decision per wheel: command, mode, beta, signed speed (m/s); the gap and the
+    estimates are read from ``gap``, ``backlash`` and ``gain``."""
 
     u: np.ndarray
     mode: np.ndarray
     beta: np.ndarray
     speed: np.ndarray
-    gap_open: np.ndarray
-    gap_travel: np.ndarray  # m of model travel since the gap last opened
-    backlash_estimate: np.ndarray  # m
-    gain_correction: np.ndarray
-    fault: np.ndarray  # pulses did not return after fault_factor backlash estimates of travel
 
 
 class GapAwareController:
@@ -115,11 +111,7 @@ class GapAwareController:
         self.u, self.omega = u, omega.copy()
         closed_mode = np.where(r > 0.0, Mode.STIFF_FORWARD, Mode.STIFF_REVERSE)
         mode = np.where(self.gap.open | ~moving, Mode.SOFT, closed_mode)
-        return GapAwareStep(
-            u=u.copy(), mode=mode, beta=self.gap.travel / self.backlash.value, speed=speed,
-            gap_open=self.gap.open.copy(), gap_travel=self.gap.travel.copy(),
-            backlash_estimate=self.backlash.value.copy(), gain_correction=self.gain.value.copy(),
-            fault=self.gap.fault.copy())
+        return GapAwareStep(u=u.copy(), mode=mode, beta=self.gap.travel / self.backlash.value, speed=speed)
 
     def _feedback_scale(self, omega: np.ndarray) -> np.ndarray:
         """omega_ref / (omega g_hat): the paper's engine-speed schedule and the gain correction."""

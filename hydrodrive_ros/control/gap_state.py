@@ -100,6 +100,15 @@ class GapState:
         self.sensor_window[:, mask] = 0.0
         self.model_window[:, mask] = 0.0
 
+    def _way_back(self, backlash: np.ndarray) -> np.ndarray:
+        """Travel to the other contact after a reversal (nan: the whole estimate). Reversing while
+        open, from a known place in the gap (expected E, travelled x): backlash - max(E - x, 0),
+        e.g. x after a clean start; from closed or an unknown place: the whole gap."""
+        known = self.open & (self.clean | ~np.isnan(self.expected))
+        expected = np.where(np.isnan(self.expected), backlash, self.expected)
+        back = np.clip(backlash - np.maximum(expected - self.travel, 0.0), 0.0, backlash)
+        return np.where(known, back, np.nan)
+
     def update(self, direction: np.ndarray, model_travel: np.ndarray, sensor_travel: np.ndarray,
                valid: np.ndarray, backlash: np.ndarray) -> GapEvents:
         """One sample: model ``direction`` (-1, 0, +1) and ``model_travel`` (m, unsigned) over the
@@ -110,9 +119,7 @@ class GapState:
         sensor = np.where(valid, np.maximum(np.nan_to_num(np.asarray(sensor_travel, dtype=float)), 0.0), 0.0)
         reversal = (direction != 0.0) & (self.direction != 0.0) & (direction != self.direction)
         self.direction = np.where(direction != 0.0, direction, self.direction)
-        # A re-reversal before closure: the way back is what was travelled into the gap.
-        back = np.where(self.open & ~np.isnan(self.expected) & self.clean, self.travel, np.nan)
-        self._start_episode(reversal, ~self.open, np.where(self.open, np.minimum(back, backlash), np.nan))
+        self._start_episode(reversal, ~self.open, self._way_back(backlash))
         self.travel = self.travel + model_travel
         expected = np.where(np.isnan(self.expected), backlash, self.expected)
         counting = ~self.clean | (self.travel >= p.min_travel_fraction * backlash)

@@ -35,20 +35,39 @@ PAPER_VARIANTS = ("three_mode", "stiff", "soft")
 
 
 @dataclass
+class GapReport:
+    """The gap per wheel: open or not, model travel since it last opened (m), backlash estimate
+    (m), gain correction, and whether the pulses failed to return after a reversal (a fault,
+    gap_aware only)."""
+
+    open: np.ndarray
+    travel_m: np.ndarray
+    backlash_estimate_m: np.ndarray
+    gain_correction: np.ndarray
+    fault: np.ndarray
+
+
+@dataclass
 class ControlStep:
-    """One tick's result per wheel: command u, Mode, observer beta, signed speed estimate (m/s),
-    and the gap: open or not, model travel since it opened (m), backlash estimate (m), gain
-    correction, and whether the pulses failed to return (a fault, gap_aware only)."""
+    """One tick's result per wheel: command u, Mode, observer beta, signed speed estimate (m/s), gap."""
 
     u: np.ndarray
     mode: np.ndarray
     beta: np.ndarray
     speed: np.ndarray
-    gap_open: np.ndarray
-    gap_travel: np.ndarray
-    backlash_estimate: np.ndarray
-    gain_correction: np.ndarray
-    fault: np.ndarray
+    gap: GapReport
+
+    @property
+    def gap_open(self) -> np.ndarray:
+        return self.gap.open
+
+    @property
+    def backlash_estimate(self) -> np.ndarray:
+        return self.gap.backlash_estimate_m
+
+    @property
+    def gain_correction(self) -> np.ndarray:
+        return self.gap.gain_correction
 
 
 class WheelSpeedController:
@@ -121,12 +140,20 @@ class WheelSpeedController:
         self.law.integral = np.where(moving, self.law.integral, frozen)
         self.u = np.where(moving, u, 0.0)
         self.omega = omega.copy()
-        return ControlStep(self.u.copy(), mode, beta, speed, gap_open=beta <= 1.0,
-                           gap_travel=self.observer.travel.copy(), backlash_estimate=self.observer.alpha.copy(),
-                           gain_correction=np.ones(self.n), fault=np.zeros(self.n, dtype=bool))
+        return ControlStep(self.u.copy(), mode, beta, speed, self.gap_report())
 
     def _step_gap_aware(self, r, y_unsigned, omega, valid) -> ControlStep:
         tick = self.gap_aware.step(r, y_unsigned, omega, valid)
         self.u, self.omega = tick.u.copy(), omega.copy()
-        return ControlStep(tick.u, tick.mode, tick.beta, tick.speed, tick.gap_open, tick.gap_travel,
-                           tick.backlash_estimate, tick.gain_correction, tick.fault)
+        return ControlStep(tick.u, tick.mode, tick.beta, tick.speed, self.gap_report())
+
+    def gap_report(self) -> GapReport:
+        """The gap as the controller holds it now (after a ``reset``: the start state)."""
+        ga = self.gap_aware
+        if ga is None:  # eq. 4: open while beta <= 1, travel since the setpoint changed sign
+            return GapReport(open=self.observer.beta <= 1.0, travel_m=self.observer.travel.copy(),
+                             backlash_estimate_m=self.observer.alpha.copy(), gain_correction=np.ones(self.n),
+                             fault=np.zeros(self.n, dtype=bool))
+        return GapReport(open=ga.gap.open.copy(), travel_m=ga.gap.travel.copy(),
+                         backlash_estimate_m=ga.backlash.value.copy(), gain_correction=ga.gain.value.copy(),
+                         fault=ga.gap.fault.copy())

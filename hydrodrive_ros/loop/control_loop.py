@@ -8,8 +8,12 @@ pump command of every wheel with the state to publish. It combines
   limit, ramp to zero after the setpoint timeout;
 * input health (``input_health``): stale encoder or no valid engine speed -> neutral, and a
   restart in soft mode with the observer reset when the data returns;
-* the paper's controller (``wheel_controller.WheelSpeedController``: eqs. 2, 4, 5-7) in
-  ``closed_loop`` mode, or experiment playback (``open_loop``) in ``open_loop`` mode.
+* the wheel controller (``wheel_controller.WheelSpeedController``: the paper's eqs. 2, 4, 5-7
+  or the ``gap_aware`` variant) in ``closed_loop`` mode, or experiment playback
+  (``open_loop``) in ``open_loop`` mode;
+* the gap report per wheel (open, model travel since it opened, backlash estimate, gain
+  correction) and the gap fault of gap_aware (pulses that never return after a reversal),
+  reported as an ERROR naming the wheel; the controller decides it, the node only publishes.
 
 ``parameter_specs`` lists every ROS parameter of the node (name, default, range) and
 ``configure`` turns the flat parameter values into a validated ``Configuration``, so that
@@ -21,22 +25,26 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from hydrodrive_ros.control.switching import Mode
-from hydrodrive_ros.control.wheel_controller import VARIANTS, WheelSpeedController
+from hydrodrive_ros.control.wheel_controller import VARIANTS, GapReport, WheelSpeedController
 from hydrodrive_ros.loop.input_health import HealthParams, HealthStep, InputHealth
 from hydrodrive_ros.loop.open_loop import Experiment, OpenLoopPlayer, PlayState, PlayStep, load_experiment
 from hydrodrive_ros.loop.setpoint_guard import GuardParams, GuardStep, SetpointEvent, SetpointGuard, Verdict
 from hydrodrive_ros.parameters import (
+    DEFAULT_CONFIG,
     Bound,
     ControlParams,
+    GapAwareParams,
     ParameterError,
     SystemConfig,
     WheelParams,
     check,
+    read_yaml,
     system_from_mapping,
 )
 
@@ -51,13 +59,13 @@ EVENT_HOLD_S = 2.0  # s a rejected/clamped setpoint keeps the setpoint status at
 class ControllerSettings:
     """The controller's own parameters (the ``controller:`` block of config/hydrodrive.yaml).
 
-    mode: closed_loop | open_loop; variant: three_mode | stiff | soft (read-only);
+    mode: closed_loop | open_loop; variant: gap_aware | three_mode | stiff | soft (read-only);
     open_loop_file: experiment CSV played in open_loop mode; open_loop_wheels: wheels it drives;
     diagnostics_period: s between /diagnostics messages when nothing changes.
     """
 
     mode: str = "closed_loop"
-    variant: str = "three_mode"
+    variant: str = "gap_aware"
     guard: GuardParams = field(default_factory=GuardParams)
     health: HealthParams = field(default_factory=HealthParams)
     open_loop_file: str = ""
@@ -101,6 +109,24 @@ _CONTROL_DOC = {
     "epsilon": "smallest |u| in a stiff mode (eq. 5)",
     "schedule_rpm": "engine speed (rpm) at which the gains hold",
 }
+_GAP_AWARE_DOC = {
+    "k_i": "gap_aware: integral gain while the gap is closed, u per m/s per sample at schedule_rpm",
+    "ff_time_constant": "gap_aware: s, time constant of the feedforward towards the setpoint (0 = deadbeat)",
+    "ramp_slope_max": "gap_aware: m/s^2, steepest setpoint slope treated as a known ramp",
+    "evidence_window": "gap_aware: s of encoder and model travel the gap state looks at",
+    "confirm_travel": "gap_aware: m of sensor travel in the window that means the pulses are back",
+    "open_travel": "gap_aware: m of model travel in the window without a pulse that means the gap is open",
+    "min_travel_fraction": "gap_aware: share of the backlash estimate travelled before returning pulses count",
+    "fault_factor": "gap_aware: backlash estimates of model travel without pulses that make a fault",
+    "backlash_rate": "gap_aware: share of (measured - estimate) the backlash estimate takes per reversal",
+    "backlash_min_factor": "gap_aware: lower bound of the backlash estimate, times the configured backlash",
+    "backlash_max_factor": "gap_aware: upper bound of the backlash estimate, times the configured backlash",
+    "gain_rate": "gap_aware: share of (ratio - correction) the gain correction takes per steady sample",
+    "gain_min": "gap_aware: lower bound of the gain correction",
+    "gain_max": "gap_aware: upper bound of the gain correction",
+    "gain_min_speed": "gap_aware: m/s, slowest model speed the gain is estimated at",
+    "gain_steady": "gap_aware: largest model speed change per sample (fraction) of a steady sample",
+}
 _GUARD_DOC = {
     "max_speed": "largest |setpoint| in m/s (larger ones are clamped); open loop aborts beyond it",
     "max_accel": "acceleration limit on setpoint changes, m/s^2",
@@ -111,6 +137,17 @@ _HEALTH_DOC = {
     "encoder_timeout": "largest age (s) of encoder speed data; older -> neutral",
     "engine_timeout": "largest age (s) of engine speed data; older -> neutral",
 }
+
+
+def configured_variant(path: str | Path = DEFAULT_CONFIG) -> str:
+    """The controller's ``variant`` in a params file (its ``controller:`` section), else the default."""
+    document = read_yaml(path)
+    section = document.get("controller", {}) if isinstance(document, Mapping) else {}
+    section = (section or {}).get("ros__parameters", section) or {}
+    variant = section.get("variant", ControllerSettings().variant)
+    if variant not in VARIANTS:
+        raise ParameterError(f"{path}: controller.variant {variant!r} is not one of {', '.join(VARIANTS)}")
+    return variant
 
 
 def parameter_specs(defaults: SystemConfig | None, wheel_names: Sequence[str]) -> list[ParamSpec]:
@@ -130,6 +167,10 @@ def parameter_specs(defaults: SystemConfig | None, wheel_names: Sequence[str]) -
     for f in fields(ControlParams):
         specs.append(ParamSpec(f"control.{f.name}", getattr(control, f.name), "double", _CONTROL_DOC[f.name],
                                ControlParams.BOUNDS[f.name]))
+    gap_aware = defaults.gap_aware if defaults else GapAwareParams()
+    for f in fields(GapAwareParams):
+        specs.append(ParamSpec(f"gap_aware.{f.name}", getattr(gap_aware, f.name), "double", _GAP_AWARE_DOC[f.name],
+                               GapAwareParams.BOUNDS[f.name]))
     for cls, doc, values in ((GuardParams, _GUARD_DOC, base.guard), (HealthParams, _HEALTH_DOC, base.health)):
         for f in fields(cls):
             specs.append(ParamSpec(f.name, getattr(values, f.name), "double", doc[f.name], cls.BOUNDS[f.name]))
@@ -138,8 +179,9 @@ def parameter_specs(defaults: SystemConfig | None, wheel_names: Sequence[str]) -
                   "s between /diagnostics messages when nothing changes", DIAGNOSTICS_PERIOD_BOUND),
         ParamSpec("mode", base.mode, "string", "closed_loop (speed control) or open_loop (play open_loop_file)",
                   choices=MODES),
-        ParamSpec("variant", base.variant, "string", "controller variant: three_mode (the paper), stiff, soft",
-                  choices=VARIANTS, read_only=True),
+        ParamSpec("variant", base.variant, "string",
+                  "controller variant: gap_aware, three_mode (the paper), stiff, soft", choices=VARIANTS,
+                  read_only=True),
         ParamSpec("open_loop_file", base.open_loop_file, "string",
                   "experiment CSV (t,u,engine_rpm at the sample time) played in open_loop mode"),
         ParamSpec("open_loop_wheels", list(wheel_names), "string_array", "wheels driven in open_loop mode"),
@@ -172,6 +214,7 @@ def configure(values: Mapping[str, Any], wheel_names: Sequence[str]) -> Configur
     for name in wheel_names:
         shared[name] = {f.name: v[f"{name}.{f.name}"] for f in fields(WheelParams)}
     shared["control"] = {f.name: v[f"control.{f.name}"] for f in fields(ControlParams)}
+    shared["gap_aware"] = {f.name: v[f"gap_aware.{f.name}"] for f in fields(GapAwareParams)}
     system = system_from_mapping(shared)
     selected = tuple(v["open_loop_wheels"])
     unknown = [w for w in selected if w not in wheel_names]
@@ -219,11 +262,21 @@ class TickResult:
     speed_estimate: np.ndarray  # signed, m/s; nan where the encoder data is stale
     guard: GuardStep
     health: HealthStep
+    gap: GapReport
     play: PlayStep | None = None
+
 
 
 def _fmt(x: float) -> str:
     return f"{x:.6g}"
+
+
+def gap_values(gap: GapReport, i: int) -> dict[str, str]:
+    """The gap KeyValues of wheel ``i`` (wheel_state and /diagnostics): backlash_estimate_m,
+    gain_correction, gap_open ("true"/"false"), gap_travel_m (m of model travel since the gap
+    last opened)."""
+    return {"backlash_estimate_m": _fmt(gap.backlash_estimate_m[i]), "gain_correction": _fmt(gap.gain_correction[i]),
+            "gap_open": "true" if gap.open[i] else "false", "gap_travel_m": _fmt(gap.travel_m[i])}
 
 
 class ControlLoop:
@@ -235,7 +288,7 @@ class ControlLoop:
         self.names = system.wheel_names
         self.n = len(self.names)
         self.controller = WheelSpeedController(system.wheel_list, system.control, system.sample_time,
-                                               settings.variant)
+                                               settings.variant, system.gap_aware, system.sample_time)
         self.guard = SetpointGuard(self.n, settings.guard, system.sample_time)
         self.health = InputHealth(self.n, settings.health)
         self.player = self._player(config)
@@ -260,7 +313,7 @@ class ControlLoop:
         old = self.config.settings
         new = config.settings
         self.config = config
-        self.controller.set_control(config.system.control)
+        self.controller.set_control(config.system.control, config.system.gap_aware)
         self.guard.params = new.guard
         self.health.params = new.health
         playback = (new.mode, new.open_loop_file, new.open_loop_wheels)
@@ -304,7 +357,7 @@ class ControlLoop:
         driving = ~health.neutral
         y = np.where(driving, np.nan_to_num(health.speed, nan=0.0), 0.0)
         omega = health.omega if health.engine_valid else 0.0
-        step = self.controller.step(guard.r, y, omega)
+        step = self.controller.step(guard.r, y, omega, valid=driving)
         u = np.where(driving, step.u, 0.0)
         modes = [Mode(int(m)).name.lower() if d else "neutral" for m, d in zip(step.mode, driving, strict=True)]
         beta, speed = step.beta.copy(), np.where(health.encoder_stale, np.nan, step.speed)
@@ -312,14 +365,16 @@ class ControlLoop:
             # Hold faulted wheels in the start state (soft, gap unknown, u = 0) until the data returns.
             self.controller.reset(health.neutral)
             beta = np.where(health.neutral, 0.0, beta)
-        return TickResult(now, u, guard.r, modes, beta, speed, guard, health)
+        # after the reset: the start state (gap unknown, estimates as configured) for held wheels
+        return TickResult(now, u, guard.r, modes, beta, speed, guard, health, self.controller.gap_report())
 
     def _tick_open_loop(self, now: float, guard: GuardStep, health: HealthStep) -> TickResult:
         play = self.player.step(now, health.speed, ~health.neutral, self.settings.guard.max_speed)
         self.controller.reset()
         modes = ["open_loop" if s and play.state is PlayState.RUNNING else "neutral" for s in self.player.selected]
         zeros = np.zeros(self.n)
-        return TickResult(now, play.u, zeros, modes, zeros, health.speed.copy(), guard, health, play)
+        return TickResult(now, play.u, zeros, modes, zeros, health.speed.copy(), guard, health,
+                          self.controller.gap_report(), play)
 
     def neutral(self) -> np.ndarray:
         return np.zeros(self.n)
@@ -327,19 +382,36 @@ class ControlLoop:
     # -- reporting ---------------------------------------------------------------------------
 
     def wheel_statuses(self, result: TickResult, prefix: str) -> list[Status]:
-        """Per-wheel state for WHEEL_STATE: mode, beta, speed_estimate, u, setpoint (m/s) and
-        encoder_age (s, age of the encoder data this tick used; inf = none yet)."""
+        """Per-wheel state for WHEEL_STATE: mode, beta, speed_estimate, u, setpoint (m/s),
+        encoder_age (s, age of the encoder data this tick used; inf = none yet) and the gap
+        (``gap_values``). ERROR while the wheel is held neutral or its gap has a fault."""
         out = []
         for i, name in enumerate(self.names):
-            level = ERROR if result.health.neutral[i] else OK
+            level = ERROR if result.health.neutral[i] or result.gap.fault[i] else OK
             values = {"mode": result.modes[i], "beta": _fmt(result.beta[i]),
                       "speed_estimate": _fmt(result.speed_estimate[i]), "u": _fmt(result.u[i]),
-                      "setpoint": _fmt(result.r[i]), "encoder_age": _fmt(result.health.encoder_age[i])}
+                      "setpoint": _fmt(result.r[i]), "encoder_age": _fmt(result.health.encoder_age[i]),
+                      **gap_values(result.gap, i)}
             out.append(Status(f"{prefix}{name}", level, result.modes[i], values, name))
         return out
 
+    def gap_statuses(self, result: TickResult, prefix: str) -> list[Status]:
+        """One /diagnostics status per wheel for its gap: ERROR naming the wheel when the pulses
+        did not return after a reversal (gap_aware), else OK with "gap open" / "gap closed"."""
+        out = []
+        factor = self.config.system.gap_aware.fault_factor
+        for i, name in enumerate(self.names):
+            if result.gap.fault[i]:
+                level, message = ERROR, (f"{name}: no encoder pulses after a reversal for more than {factor:g} x the "
+                                         "backlash estimate of model travel (gap open, integrator frozen)")
+            else:
+                level, message = OK, "gap open" if result.gap.open[i] else "gap closed"
+            out.append(Status(f"{prefix}gap {name}", level, message, gap_values(result.gap, i), name))
+        return out
+
     def statuses(self, result: TickResult, prefix: str) -> list[Status]:
-        """/diagnostics content: encoder data, engine speed, setpoints, open loop, mode per wheel.
+        """/diagnostics content: encoder data, engine speed, setpoints, open loop, mode per wheel,
+        the gap per wheel (``gap_statuses``).
 
         Messages stay the same while the situation does (ages are in the values), so a change
         of (level, message) is a real change worth publishing at once.
@@ -364,7 +436,7 @@ class ControlLoop:
         out.append(Status(f"{prefix}modes", ERROR if any(result.health.neutral) else OK,
                           f"{self.settings.mode}; neutral: {', '.join(neutral)}" if neutral else self.settings.mode,
                           modes))
-        return out
+        return out + self.gap_statuses(result, prefix)
 
     def _setpoint_status(self, result: TickResult, prefix: str) -> Status:
         g = result.guard

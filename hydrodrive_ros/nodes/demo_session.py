@@ -37,6 +37,7 @@ import numpy as np
 import yaml
 
 from hydrodrive_ros.can.candump import CandumpWriter
+from hydrodrive_ros.loop.control_loop import configured_variant
 from hydrodrive_ros.loop.setpoint_guard import GuardParams, guard_profile
 from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_system, read_yaml
 from hydrodrive_ros.sim.closed_loop import simulate_closed_loop
@@ -49,6 +50,7 @@ NODE_NAMES = ("plant_sim", "can_bridge", "controller")
 EFFECT_NAMES = ("deadzone", "saturation", "reverse_gain_ratio", "rate_limit", "extra_delay")
 EXECUTOR_MODES = ("single", "threads")
 STOP_ORDER = ("controller", "can_bridge", "plant_sim")  # controller neutral first, the pump side last
+PAPER_VARIANT = "three_mode"  # simulated beside the demo's controller for comparison
 
 
 class DemoError(RuntimeError):
@@ -372,10 +374,10 @@ def _node_section(config: Path, node: str) -> dict:
     return section.get("ros__parameters", {}) or {}
 
 
-def reference_simulation(opts: DemoOptions, system, schedule: SetpointSchedule):
+def reference_simulation(opts: DemoOptions, system, schedule: SetpointSchedule, variant: str | None = None):
     """The core closed loop of what the demo runs, for comparison: the setpoint after the controller's
     guard (clamp, acceleration limit), the plant stepped at plant_sim's internal_step, the nominal
-    plant (no hidden effects from --plant-param)."""
+    plant (no hidden effects from --plant-param), the controller's configured variant (or ``variant``)."""
     controller = _node_section(opts.config, "controller")
     guard = GuardParams(**{k: float(controller[k]) for k in ("max_speed", "max_accel", "setpoint_timeout",
                                                             "timeout_decel") if k in controller})
@@ -383,7 +385,8 @@ def reference_simulation(opts: DemoOptions, system, schedule: SetpointSchedule):
     substeps = max(1, int(round(system.sample_time / float(plant.get("internal_step", 0.01)))))
     r = guard_profile(schedule.values, system.sample_time, guard)
     return simulate_closed_loop(r, opts.engine_rpm / 60.0, system.wheel_list, system.control,
-                                dt=system.sample_time, encoder=system.encoder, seed=0, substeps=substeps)
+                                dt=system.sample_time, encoder=system.encoder, seed=0, substeps=substeps,
+                                variant=variant or configured_variant(opts.config), gap_aware=system.gap_aware)
 
 
 SERIES_KEYS = ("r", "u", "y", "v", "speed", "mode", "beta")
@@ -403,9 +406,12 @@ def _write_outputs(opts: DemoOptions, system, schedule: SetpointSchedule, record
         raise DemoError(f"the controller published {recorder.tick_count} wheel states: no closed loop to report")
     demo = summarize_demo(result, schedule)
     core = reference_simulation(opts, system, schedule)
+    paper = reference_simulation(opts, system, schedule, PAPER_VARIANT)
     summary = {
+        "variant": configured_variant(opts.config),
         "wheels": demo.rows,
         "core_simulation": summarize(core, list(schedule.names)),
+        "paper_core_simulation": {"variant": PAPER_VARIANT, "wheels": summarize(paper, list(schedule.names))},
         "profile": opts.profile, "duration_s": schedule.duration_s, "engine_rpm": opts.engine_rpm,
         "bus": opts.bus, "time_scale": opts.time_scale, "plant_params": opts.plant_params,
         "setpoint_sign_changes": demo.setpoint_sign_changes,

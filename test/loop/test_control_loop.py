@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from hydrodrive_ros.control.wheel_controller import WheelSpeedController
+from hydrodrive_ros.control.wheel_controller import VARIANTS, WheelSpeedController
 from hydrodrive_ros.loop.control_loop import (
     ERROR,
     OK,
@@ -71,9 +71,10 @@ def test_configure_errors_name_parameter_and_range(change, message):
         configure(values(**change), NAMES)
 
 
-def test_healthy_tick_is_exactly_the_core_controller():
-    lp = loop(max_accel=1000.0)
-    ref = WheelSpeedController(SYSTEM.wheel_list, SYSTEM.control, SYSTEM.sample_time)
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_healthy_tick_is_exactly_the_core_controller(variant):
+    lp = loop(max_accel=1000.0, variant=variant)
+    ref = WheelSpeedController(SYSTEM.wheel_list, SYSTEM.control, SYSTEM.sample_time, variant, SYSTEM.gap_aware)
     rng = np.random.default_rng(1)
     for k in range(30):
         t = k * 0.1
@@ -89,7 +90,7 @@ def test_healthy_tick_is_exactly_the_core_controller():
 
 
 def test_stale_encoder_neutral_within_one_tick_then_soft_with_reset():
-    lp = loop(max_accel=1000.0)
+    lp = loop(max_accel=1000.0, variant="three_mode")
     for k in range(20):  # drive until the stiff mode is reached
         feed(lp, k * 0.1)
         setpoints(lp, 1.0, k * 0.1)

@@ -56,7 +56,7 @@ def test_summary_figures_are_sane(demo):
     assert summary["controller_ticks"] >= 0.97 * summary["expected_ticks"], summary
     problems = []
     for name, row in wheels.items():
-        assert set(row) == {"iae_m", "sign_changes", "mode_switches", "limit_cycle"}
+        assert set(row) == {"iae_m", "sign_changes", "mode_switches", "limit_cycle", "overshoot_percent"}
         core = summary["core_simulation"][name]["iae_m"]
         if not (math.isfinite(row["iae_m"]) and abs(row["iae_m"] - core) <= IAE_TOLERANCE * core):
             problems.append(f"{name}: IAE {row['iae_m']:.3f} m vs core simulation {core:.3f} m")

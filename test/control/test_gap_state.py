@@ -1,0 +1,179 @@
+"""Gap state from hand-made sequences of model travel and encoder travel (one wheel, dt 0.1 s).
+
+Each sample is (direction, model travel m, sensor travel m); a pulse is 1.88 mm.
+"""
+
+import numpy as np
+import pytest
+
+from hydrodrive_ros.control.gap_state import GapState
+from hydrodrive_ros.parameters import GapAwareParams
+
+PARAMS = GapAwareParams()
+BACKLASH = 0.7
+PULSE = 4.7 / 2500
+
+
+class Wheel:
+    def __init__(self, n: int = 1) -> None:
+        self.gap = GapState(n, PARAMS, 0.1)
+        self.events = []
+
+    def feed(self, samples, valid=True, backlash=BACKLASH):
+        for direction, model, sensor in samples:
+            self.events.append(self.gap.update(np.array([direction]), np.array([model]), np.array([sensor]),
+                                               np.array([valid]), np.array([backlash])))
+        return self.events[-1]
+
+    @property
+    def open(self) -> bool:
+        return bool(self.gap.open[0])
+
+    def measured(self) -> list[float]:
+        return [float(e.measured[0]) for e in self.events if np.isfinite(e.measured[0])]
+
+
+def moving(direction, samples, model=0.1, sensor=None):
+    return [(direction, model, model if sensor is None else sensor)] * samples
+
+
+def closed_forward() -> Wheel:
+    """A wheel driven forward until the pulses closed the (unknown) gap, then some more."""
+    w = Wheel()
+    w.feed(moving(1, 4, sensor=0.0) + moving(1, 10))
+    assert not w.open and w.measured() == []  # the start is unclean: no backlash measurement
+    return w
+
+
+def test_starts_open_and_pulses_close_it():
+    w = Wheel()
+    assert w.open
+    w.feed(moving(1, 3, sensor=0.0))
+    assert w.open
+    w.feed(moving(1, 1))
+    assert not w.open
+
+
+def test_clean_reversal_measures_the_backlash():
+    w = closed_forward()
+    w.feed(moving(-1, 7, sensor=0.0))  # 0.7 m of model travel, the sensor stands
+    assert w.open
+    w.feed(moving(-1, 1, sensor=0.06))  # contact 0.04 m into this sample
+    assert not w.open
+    assert w.measured() == [pytest.approx(0.8 - 0.06)]
+    assert w.gap.travel[0] == pytest.approx(0.8)  # model travel since the gap opened
+
+
+def test_tail_of_the_old_motion_does_not_close_the_gap():
+    w = closed_forward()
+    w.feed([(-1, 0.02, 0.01), (-1, 0.05, 0.006)])  # the true wheel still turns the old way
+    assert w.open
+    w.feed(moving(-1, 5, sensor=0.0))
+    assert w.open
+
+
+def test_isolated_noise_pulses_do_not_close_the_gap():
+    w = closed_forward()
+    rng = np.random.default_rng(3)
+    w.feed(moving(-1, 2, sensor=0.0))
+    for k in range(40):  # a stray pulse every 3 samples on average, at most 2 in any window of 5
+        sensor = PULSE if k % 3 == 0 and rng.random() < 0.9 else 0.0
+        w.feed([(-1, 0.0 if k > 10 else 0.01, sensor)])
+        assert w.open
+
+
+def test_noise_bursts_without_motion_do_not_close_the_gap():
+    w = closed_forward()
+    w.feed(moving(-1, 3, sensor=0.0))  # 0.3 m into the gap, then the wheel stands
+    w.feed([(-1, 0.0, 0.0)] * 5)
+    w.feed([(-1, 0.0, 5 * PULSE)] * 5)  # 5 pulses a sample, the model does not move
+    assert w.open
+
+
+def test_stop_inside_the_gap_keeps_the_episode():
+    w = closed_forward()
+    w.feed(moving(-1, 3, sensor=0.0))
+    w.feed([(-1, 0.0, 0.0)] * 100)  # standing 10 s inside the gap: no decision, no fault
+    assert w.open and not w.gap.fault[0]
+    w.feed(moving(-1, 4, sensor=0.0))
+    w.feed(moving(-1, 1))
+    assert not w.open
+    assert w.measured() == [pytest.approx(0.7)]
+
+
+def test_second_reversal_before_closure_needs_only_the_way_back_and_measures_nothing():
+    w = closed_forward()
+    w.feed(moving(-1, 3, sensor=0.0))  # 0.3 m into the gap
+    e = w.feed(moving(1, 1, sensor=0.0))
+    assert e.reversed[0] and w.open and w.gap.expected[0] == pytest.approx(0.3)
+    w.feed(moving(1, 2, sensor=0.0))
+    w.feed(moving(1, 1))  # back at the old contact after 0.3 m
+    assert not w.open
+    assert w.measured() == []  # not a clean traversal of the gap
+
+
+def test_third_reversal_inside_the_gap_tracks_the_place():
+    w = closed_forward()
+    w.feed(moving(-1, 3, sensor=0.0))  # 0.3 m into the 0.7 m gap
+    w.feed(moving(1, 1, sensor=0.0))  # 0.1 m back: 0.2 m from the old contact
+    w.feed(moving(-1, 1, sensor=0.0))
+    assert w.gap.expected[0] == pytest.approx(0.7 - 0.2)
+    w.feed(moving(-1, 4, sensor=0.0))
+    assert w.open
+    w.feed(moving(-1, 1))
+    assert not w.open and w.measured() == []
+
+
+def test_creep_closes_by_the_model_when_the_window_cannot_tell():
+    w = closed_forward()
+    w.feed(moving(-1, 60, model=0.004, sensor=0.0))  # 0.24 m at 0.04 m/s: windows of 0.02 m only
+    assert w.open
+    w.feed(moving(-1, 120, model=0.004, sensor=0.0))  # past the estimate: eq. 4's fallback
+    assert not w.open
+    assert w.measured() == [] and not w.gap.fault[0]
+
+
+def test_creeping_with_sparse_pulses_stays_closed():
+    w = closed_forward()
+    for k in range(100):  # 0.01 m/s: a pulse every other sample
+        w.feed([(1, 0.001, PULSE if k % 2 else 0.0)])
+        assert not w.open
+
+
+def test_no_pulses_while_the_model_moves_opens_the_gap():
+    w = closed_forward()
+    w.feed(moving(1, 2, sensor=0.0))
+    assert not w.open
+    e = w.feed(moving(1, 3, sensor=0.0))  # a whole window with 0.5 m of model travel and no pulse
+    assert w.open and e.opened[0] and not e.reversed[0]
+
+
+def test_pulses_that_never_return_are_a_latched_fault_and_measure_nothing():
+    w = closed_forward()
+    w.feed(moving(-1, 20, sensor=0.0))  # 2.0 m < 3 x 0.7 m: not yet
+    assert not w.gap.fault[0]
+    w.feed(moving(-1, 2, sensor=0.0))
+    assert w.gap.fault[0] and w.open
+    w.feed(moving(-1, 30, sensor=0.0))
+    w.feed(moving(1, 5, sensor=0.0))  # a reversal does not clear it
+    assert w.gap.fault[0]
+    w.feed(moving(1, 1))  # pulses: closed, fault cleared
+    assert not w.open and not w.gap.fault[0]
+    assert w.measured() == []
+
+
+def test_invalid_measurement_is_no_evidence_and_falls_back_to_the_model():
+    w = closed_forward()
+    w.feed(moving(-1, 5), valid=False)  # pulses in invalid data do not count
+    assert w.open
+    w.feed(moving(-1, 3), valid=False)  # 0.8 m > estimate, window not informative: eq. 4
+    assert not w.open and not w.gap.fault[0] and w.measured() == []
+
+
+def test_reset_mask_restarts_one_wheel():
+    gap = GapState(2, PARAMS, 0.1)
+    for _ in range(10):
+        gap.update(np.ones(2), np.full(2, 0.1), np.full(2, 0.1), np.ones(2, bool), np.full(2, BACKLASH))
+    assert not gap.open.any()
+    gap.reset(np.array([True, False]))
+    assert gap.open.tolist() == [True, False] and gap.travel[0] == 0.0 and gap.travel[1] > 0.0
