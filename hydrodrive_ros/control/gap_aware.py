@@ -85,8 +85,9 @@ class GapAwareController:
              valid: np.ndarray | None = None) -> GapAwareStep:
         """Command for setpoints r (m/s), unsigned measured speeds y (m/s, over the last sample),
         engine speed omega (rev/s); ``valid`` false where the measurement is not to be trusted."""
-        valid = np.ones(self.n, dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
-        y = np.where(valid, np.nan_to_num(np.asarray(y_unsigned, dtype=float)), 0.0)
+        y = np.asarray(y_unsigned, dtype=float)
+        valid = np.isfinite(y) & (True if valid is None else np.asarray(valid, dtype=bool))
+        y = np.where(valid, y, 0.0)
         before = self.model.speed.copy()
         model_mean = self.model.advance(self.model.demand(self.u, self.omega))  # Table 1 gain
         g = self.gain.value.copy()
@@ -96,7 +97,7 @@ class GapAwareController:
         self.backlash.update(events.measured)
         speed = np.where(direction != 0.0, direction, self.gap.direction) * y
         moving = r != 0.0
-        usable = self.gap.usable & valid & moving
+        usable = self.gap.usable & valid & moving & (np.sign(r) == self.gap.direction)
         self.gain.update(speed, model_mean, usable & self.gain.steady(before, self.model.speed))
         self.integral.mirror(events.reversed)
         lo = np.where(r > 0.0, self.control.epsilon, -1.0)

@@ -4,8 +4,10 @@ Method, per wheel and sample, for the integral feedback x of Fig. 5 (u = u_ff + 
 
 * **Valid measurements only**: x integrates only when the gap has been closed for a whole
   sample (``gap_state``: before that the encoder reads the plate, not the wheel), the encoder
-  data is fresh, and the setpoint is not 0 (neutral). With the gap open the error is known to
-  be false (the encoder reads 0 while the wheel moves), so x is frozen.
+  data is fresh, the setpoint is not 0 (neutral) and the wheel travels on the setpoint's side
+  (not in the sample after a setpoint reversal, before the model has turned). With the gap
+  open the error is known to be false (the encoder reads 0 while the wheel moves), so x is
+  frozen.
 * **Error against the expected speed**: e = y_ref - y with y_ref the speed the dynamic
   feedforward's model expects over the same interval (``dynamic_feedforward``), not the
   setpoint: the designed transient of a step is not an error, only the plant's deviation from

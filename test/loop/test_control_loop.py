@@ -208,3 +208,62 @@ def test_throttle_publishes_on_change_or_period():
     assert throttle.due(0.2, b, 1.0)  # level change: at once
     assert not throttle.due(0.3, b, 1.0)
     assert throttle.due(1.2, b, 1.0)
+
+
+GAP_KEYS = {"backlash_estimate_m", "gain_correction", "gap_open", "gap_travel_m"}
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_gap_values_in_wheel_state_and_diagnostics_for_every_variant(variant):
+    lp = loop(max_accel=1000.0, variant=variant)
+    for k in range(20):
+        feed(lp, k * 0.1, speed=1.0)
+        setpoints(lp, 1.0, k * 0.1)
+        result = lp.tick(k * 0.1)
+    state = lp.wheel_statuses(result, "c: ")
+    for status in state:
+        assert GAP_KEYS <= set(status.values)
+        assert status.values["gap_open"] == "false" and float(status.values["gap_travel_m"]) > 0.7
+        assert math.isfinite(float(status.values["backlash_estimate_m"]))
+    gaps = {s.name: s for s in lp.statuses(result, "c: ") if s.name.startswith("c: gap ")}
+    assert sorted(gaps) == [f"c: gap {n}" for n in NAMES]
+    assert all(s.level == OK and s.message == "gap closed" and GAP_KEYS <= set(s.values) for s in gaps.values())
+
+
+def test_pulses_never_returning_is_an_error_naming_the_wheel_then_stale_data_is_neutral():
+    lp = loop(max_accel=1000.0)  # the default variant: gap_aware
+    assert lp.settings.variant == "gap_aware"
+    t = 0.0
+    for _ in range(30):
+        feed(lp, t, speed=1.0)
+        setpoints(lp, 1.0, t)
+        result = lp.tick(t)
+        t += 0.1
+    for _ in range(40):  # reverse; wheel_3's encoder stays at 0, the others see the wheel again
+        feed(lp, t, speed=1.0)
+        lp.health.record_speed(2, 0.0, t)
+        setpoints(lp, -1.0, t)
+        result = lp.tick(t)
+        t += 0.1
+    gaps = {s.name: s for s in lp.statuses(result, "") if s.name.startswith("gap ")}
+    assert gaps["gap wheel_3"].level == ERROR and "wheel_3" in gaps["gap wheel_3"].message
+    assert [n for n, s in gaps.items() if s.level != OK] == ["gap wheel_3"]
+    state = {s.hardware_id: s for s in lp.wheel_statuses(result, "")}
+    assert state["wheel_3"].level == ERROR and state["wheel_3"].values["gap_open"] == "true"
+    assert float(state["wheel_3"].values["backlash_estimate_m"]) == SYSTEM.wheels["wheel_3"].backlash
+    assert result.u[2] < 0.0  # still driven by the feedforward: the fault is reported, not a stop
+    for _ in range(4):  # then wheel_3's encoder data stops: the stale-data safety still applies
+        feed(lp, t, speed=1.0, wheels=[0, 1, 3])
+        setpoints(lp, -1.0, t)
+        result = lp.tick(t)
+        t += 0.1
+    assert result.u[2] == 0.0 and result.modes[2] == "neutral"
+    assert result.gap.fault[2] == np.False_  # held in the start state (reset) while stale
+
+
+def test_reconfigure_applies_gap_aware_tuning():
+    lp = loop()
+    lp.reconfigure(configure(values(gap_aware__k_i=0.0, gap_aware__fault_factor=5.0), NAMES))
+    assert lp.controller.gap_aware.params.k_i == 0.0 and lp.controller.gap_aware.gap.params.fault_factor == 5.0
+    with pytest.raises(ParameterError, match=r"gap_aware.gain_max: 0.5 is outside the allowed range \[1, 100\]"):
+        configure(values(gap_aware__gain_max=0.5), NAMES)
