@@ -409,3 +409,31 @@ def test_signal_publishes_neutral_and_exits_0(sig):
             proc.kill()
         rig.close()
         rclpy.try_shutdown(context=ctx)
+
+
+GAP_KEYS = {"backlash_estimate_m", "gain_correction", "gap_open", "gap_travel_m"}
+
+
+def test_gap_aware_publishes_the_gap_and_an_error_when_pulses_do_not_return(context):
+    controller = ControllerNode(context=context, parameter_overrides=[Parameter("variant", value="gap_aware")])
+    rig = Rig(context, controller)
+    try:
+        assert controller.config.settings.variant == "gap_aware"
+        rig.speed, rig.setpoint = 1.0, 1.0
+        rig.spin_until(lambda: rig.states and rig.states[-1][1]["wheel_1"].get("gap_open") == "false", 5.0,
+                       "gap closed by the returning pulses")
+        state = rig.states[-1][1]
+        for wheel in WHEELS:
+            assert GAP_KEYS <= set(state[wheel]), state[wheel]
+            assert float(state[wheel]["gap_travel_m"]) >= 0.0 and float(state[wheel]["gain_correction"]) > 0.0
+        rig.spin_until(lambda: rig.diagnostic("gap wheel_1"), 3.0, "per-wheel gap status in /diagnostics")
+        assert GAP_KEYS <= set(values(rig.diagnostic("gap wheel_1")[-1]))
+        n_diag = len(rig.diagnostics)
+        rig.speed, rig.setpoint = 0.0, -1.0  # reversed, and the encoder never sees the wheel again
+        rig.spin_until(lambda: any(s.level == ERROR and "wheel_2" in s.message
+                                   for s in rig.diagnostic("gap wheel_2", n_diag)), 8.0, "gap fault ERROR")
+        assert rig.states[-1][1]["wheel_2"]["gap_open"] == "true"
+        assert rig.commands[-1][1][1] < 0.0  # the fault is reported; the command keeps the feedforward
+    finally:
+        rig.close()
+        controller.destroy_node()
