@@ -28,3 +28,10 @@ def test_only_the_chosen_subcommand_is_imported():
             "print('hydrodrive_ros.commands.analyze' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"
+
+
+def test_simulate_runs_the_configured_variant_by_default(tmp_path, capsys):
+    assert cli.main(["simulate", "--engine-rpm", "1500", "--json", str(tmp_path / "s.json")]) == 0
+    assert capsys.readouterr().out.startswith("gap_aware control")
+    assert cli.main(["simulate", "--variant", "three_mode", "--profile", "paper_steps"]) == 0
+    assert capsys.readouterr().out.startswith("three_mode control")

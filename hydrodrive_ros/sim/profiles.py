@@ -60,9 +60,10 @@ def load(name: str, dt: float, path: str | Path = PROFILES_FILE) -> np.ndarray:
         raise ParameterError(f"{path}: no profile named {name!r} (have: {', '.join(document)}, paper_ramp_step)")
     spec = document[name]
     if spec.get("kind") == "join":
-        parts = [load(part, dt, path) for part in spec.get("parts", [])]
-        if not parts or name in spec["parts"]:
+        names = spec.get("parts") or []
+        if not names or name in names:
             raise ParameterError(f"{path}: {name}.parts must name other profiles")
+        parts = [load(part, dt, path) for part in names]
         return np.concatenate([parts[0], *(p[1:] for p in parts[1:])])
     kinds = {"ramp": ramp, "steps": steps}
     if spec.get("kind") not in kinds:

@@ -24,3 +24,11 @@ def test_three_mode_reverses_only_when_the_setpoint_does(figures):
 
 def test_three_mode_has_the_smallest_iae(figures):
     assert figures["three_mode"]["iae_m"] < min(figures[v]["iae_m"] for v in ("stiff", "soft"))
+
+
+def test_further_variants_beside_the_paper(system):
+    extra = compare(system.wheels["wheel_1"], system.control, encoder=system.encoder, variants=("gap_aware",),
+                    gap_aware=system.gap_aware).figures()
+    assert set(extra) == {"gap_aware"}
+    assert extra["gap_aware"]["profiles"]["paper_ramp"]["sign_changes"] == 1
+    assert not extra["gap_aware"]["limit_cycle"]

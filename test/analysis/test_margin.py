@@ -47,3 +47,15 @@ def test_margin_from_grid_rule():
 def test_dominant_frequency_of_a_sine():
     t = np.arange(0, 30, 0.1)
     assert dominant_frequency(np.sin(2.5 * t)[:, None], 0.1)[0] == pytest.approx(2.5, abs=0.01)
+
+
+def test_gap_aware_margin_search_scales_its_own_integral_gain(system):
+    from hydrodrive_ros.analysis.margin import scaled_gains
+
+    control, tuning = scaled_gains(system.control, system.gap_aware, "gap_aware", 3.0)
+    assert control == system.control and tuning.k_i == pytest.approx(3.0 * system.gap_aware.k_i)
+    paper, same = scaled_gains(system.control, system.gap_aware, "stiff", 2.0)
+    assert paper.k_i_stiff == paper.k_i_soft == pytest.approx(0.32) and same == system.gap_aware
+    result = margin_search(system.wheels["wheel_1"], system.control, factors=[1.0, 2.0], levels=(0.1, 0.5),
+                           realisations=1, variant="gap_aware", gap_aware=system.gap_aware)
+    assert result.margin_gain is None and not result.oscillating.any()  # no limit cycle up to 2x

@@ -34,3 +34,17 @@ def test_open_loop_convention(system):
     res = simulate_open_loop(u, 20.0, system.wheel_list[:1], noise=False, initial_gap=1.0)
     assert res.v[5, 0] == 0.0 and res.v[6, 0] > 0.0  # u[5] sent at t[5] shows in y[6]
     assert res.y[-1, 0] == pytest.approx(0.162 * (128 / 255) * 20.0, rel=0.03)
+
+
+def test_plant_may_differ_from_the_controllers_model(system):
+    import dataclasses
+
+    r = np.full(200, 1.0)
+    wheel = system.wheel_list[0]
+    stiffer = [dataclasses.replace(wheel, K=1.2 * wheel.K)]
+    res = simulate_closed_loop(r, 1500 / 60, [wheel], system.control, noise=False, variant="gap_aware",
+                               plant_wheels=stiffer)
+    assert res.gain_correction[-1, 0] == pytest.approx(1.2, abs=0.02)
+    assert res.backlash_estimate[-1, 0] == wheel.backlash and not res.gap_open[-1, 0]
+    with pytest.raises(ValueError, match="plant_wheels"):
+        simulate_closed_loop(r, 20.0, [wheel], system.control, plant_wheels=stiffer * 2)

@@ -27,3 +27,13 @@ def test_decaying_transient_and_zero_holds():
     around_zero = 0.3 * np.sin(2.0 * t)
     assert not metrics.limit_cycle(0 * r, around_zero, 0.1)[0]
     assert metrics.limit_cycle(0 * r, around_zero, 0.1, include_zero=True)[0]
+
+
+def test_step_overshoot_by_hand():
+    r = np.array([0.0, 1.0, 1.0, 1.0, 1.0, 0.3, 0.3, 0.3, -1.0, -1.0, -1.0, 0.0, 0.0])
+    v = np.array([0.0, 0.4, 1.3, 1.1, 1.0, 0.8, 0.2, 0.3, 0.0, -1.6, -1.0, -0.3, 0.2])
+    # 0 -> 1: 30 %; 1 -> 0.3 (a step down of 0.7): 0.1 / 0.7; 0.3 -> -1: 0.6 / 1.3 = 46 %; -> 0: not counted
+    assert metrics.step_overshoot(r, v)[0] == pytest.approx(0.6 / 1.3)
+    assert metrics.step_overshoot(r[:8], v[:8])[0] == pytest.approx(0.3)
+    small = np.array([0.0, 0.4, 0.4, 0.4])  # below 0.5 m/s: not a step
+    assert metrics.step_overshoot(small, np.array([0.0, 0.9, 0.9, 0.4]))[0] == 0.0

@@ -28,3 +28,15 @@ def test_bad_profiles():
         profiles.load("zigzag", 0.1)
     with pytest.raises(ParameterError, match="increase"):
         profiles.ramp([[0, 0], [0, 1]], 0.1)
+
+
+def test_join_profile(tmp_path):
+    path = tmp_path / "p.yaml"
+    path.write_text("a: {kind: ramp, points: [[0, 0], [1, 1]]}\nb: {kind: steps, points: [[0, 1], [1, 2], [2, 2]]}\n"
+                    "ab: {kind: join, parts: [a, b]}\nself: {kind: join, parts: [self]}\n")
+    joined = profiles.load("ab", 0.5, path)
+    assert joined.tolist() == [0.0, 0.5, 1.0, 1.0, 2.0, 2.0, 2.0]
+    with pytest.raises(ParameterError, match="parts must name other profiles"):
+        profiles.load("self", 0.5, path)
+    held_out = profiles.load("heldout_ramp_step", 0.1)
+    assert len(held_out) == 1021 and held_out[0] == 0.0 and held_out.max() == 2.2
