@@ -243,14 +243,15 @@ def backlash_convergence(system: SystemConfig, grid: Grid) -> dict:
         y = speed_from_pulses(trace.pulses - pulses, DT, system.encoder)
         pulses = trace.pulses
     est = np.array(estimates)  # row i: after the start and i reversals
-    out = {"configured_m": base.backlash, "reversals": BACKLASH_REVERSALS, "tolerance": BACKLASH_TOLERANCE}
+    plants_out = []
     for j, b in enumerate(grid.backlash_plants_m):
         after = est[BACKLASH_REVERSALS:, j]  # from the 5th reversal on
         error = float(np.max(np.abs(after - b)) / b)
-        out[f"plant_{b:g}_m"] = {"estimate_after_each_reversal_m": [round(float(x), 4) for x in est[1:, j]],
-                                 "worst_error_after_5_fraction": round(error, 4),
-                                 "met": bool(error <= BACKLASH_TOLERANCE)}
-    return out
+        plants_out.append({"plant_m": b, "estimate_after_each_reversal_m": [round(float(x), 4) for x in est[1:, j]],
+                           "worst_error_after_5_percent": round(100.0 * error, 1),
+                           "met": bool(error <= BACKLASH_TOLERANCE)})
+    return {"configured_m": base.backlash, "reversals": BACKLASH_REVERSALS, "tolerance": BACKLASH_TOLERANCE,
+            "plants": plants_out}
 
 
 def summarize(grid_result: dict) -> dict:
@@ -282,19 +283,19 @@ def targets(grid_result: dict, summary: dict, extras: dict, margin_result: dict,
     gain = margin_result["margin_gain_any_level"]  # the smallest over all hold levels, not only 0.1 m/s
     gain_value = gain if gain is not None else margin_result["largest_factor_tried"]
     ratio = s["mean_iae_m"] / b["mean_iae_m"]
-    backlash_ok = all(v["met"] for k, v in backlash.items() if k.startswith("plant_"))
+    backlash_ok = all(p["met"] for p in backlash["plants"])
     rows = {
         "mean_iae_ratio": (f"<= {IAE_RATIO_MAX:g}", round(ratio, 3), ratio <= IAE_RATIO_MAX),
-        "worst_case_vs_three_mode": (f"<= +{100 * CASE_WORSE_MAX:g} %", f"{100 * worse:+.1f} %",
-                                     worse <= CASE_WORSE_MAX),
+        "worst_case_vs_three_mode_percent": (f"<= +{100 * CASE_WORSE_MAX:g}", round(100 * worse, 1),
+                                             worse <= CASE_WORSE_MAX),
         "limit_cycles_incl_extras": ("0", cycles, cycles == 0),
         "worst_overshoot_nominal_percent": (f"<= {100 * OVERSHOOT_NOMINAL_MAX:g}", s["worst_overshoot_nominal_percent"],
                                             s["worst_overshoot_nominal_percent"] <= 100 * OVERSHOOT_NOMINAL_MAX),
         "worst_overshoot_percent": (f"<= {100 * OVERSHOOT_ALL_MAX:g}", s["worst_overshoot_percent"],
                                     s["worst_overshoot_percent"] <= 100 * OVERSHOOT_ALL_MAX),
         "cases_with_extra_sign_changes": (f"0 (setpoint: {expected})", wrong_sign, wrong_sign == 0),
-        "margin_gain": (f">= {MARGIN_MIN:g}", gain if gain is not None else f"> {gain_value:g} (none found)",
-                        gain_value >= MARGIN_MIN),
+        "margin_gain": (f">= {MARGIN_MIN:g}" + ("" if gain is not None else f" (none found up to {gain_value:g})"),
+                        gain, gain_value >= MARGIN_MIN),
         "backlash_estimate_within_10_percent_after_5": ("all plants", backlash_ok, backlash_ok),
     }
     return {name: {"target": t, "value": v, "met": bool(m)} for name, (t, v, m) in rows.items()}

@@ -23,14 +23,14 @@ def grid_result(worse_by: float = 0.0, cycles: int = 0, overshoot: float = 0.05)
 def check(result, margin=3.0):
     summary = bench_control.summarize(result)
     margins = {"margin_gain_any_level": margin, "largest_factor_tried": 10.0}
-    backlash = {"plant_0.5_m": {"met": True}}
+    backlash = {"plants": [{"met": True}]}
     return {k: v["met"] for k, v in bench_control.targets(result, summary, {}, margins, backlash).items()}
 
 
 def test_targets_met_and_each_one_can_fail():
     assert all(check(grid_result()).values())
-    assert not check(grid_result(worse_by=0.03))["worst_case_vs_three_mode"]
-    assert check(grid_result(worse_by=0.015))["worst_case_vs_three_mode"]
+    assert not check(grid_result(worse_by=0.03))["worst_case_vs_three_mode_percent"]
+    assert check(grid_result(worse_by=0.015))["worst_case_vs_three_mode_percent"]
     assert not check(grid_result(cycles=1))["limit_cycles_incl_extras"]
     assert not check(grid_result(overshoot=0.12))["worst_overshoot_nominal_percent"]
     assert not check(grid_result(), margin=1.9)["margin_gain"]
