@@ -1,0 +1,119 @@
+"""Markdown tables of the control benchmark, generated from bench/results.json (``./run bench --only control``).
+
+    ./run python -m bench.control_report                 # print the tables
+    ./run python -m bench.control_report --write docs/gap_aware_controller.md
+
+``--write`` replaces the text between ``<!-- control-tables -->`` and ``<!-- /control-tables -->``
+in the page. Every measured number is followed by a comment naming its source and JSON key path
+(the docs convention), so a page regenerated from a new results file stays checkable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+
+RESULTS = Path("bench/results.json")
+START, END = "<!-- control-tables -->", "<!-- /control-tables -->"
+VARIANTS = ("three_mode", "stiff", "soft", "gap_aware")
+GRID_TITLES = {"grid": "Issue 8's grid", "heldout": "Held-out grid (chosen here, not tuned on)"}
+
+
+class Cite:
+    """Numbers of one results file, each written with its source comment."""
+
+    def __init__(self, data: dict, source: str = str(RESULTS)) -> None:
+        self.data, self.source = data, source
+
+    def get(self, path: str):
+        node = self.data
+        for part in path.split("."):
+            node = node[int(part)] if isinstance(node, list) else node[part]
+        return node
+
+    def __call__(self, path: str, fmt: str = "{}", suffix: str = "") -> str:
+        value = self.get(path)
+        text = "none found" if value is None else fmt.format(value)
+        return f"{text}{suffix}<!-- {self.source}#{path} -->"
+
+
+def grid_tables(c: Cite, name: str) -> list[str]:
+    base = f"benchmarks.control.{name}"
+    d = c.get(f"{base}.description")
+    nominal = "K x1.0" if name == "grid" else "K x0.95"
+    lines = [f"### {GRID_TITLES[name]}", "",
+             f"Controller on {d['controller_wheel']}, profile `{d['profile']}`, seed {d['seed']}, plant K x "
+             f"{d['k_factors']}, backlash {d['backlash_m']} m, engine {d['engine_rpm']} rpm, plant step "
+             f"{d['plant_step_s']} s, noise on; {len(d['k_factors']) * len(d['backlash_m']) * len(d['engine_rpm'])} "
+             "cases per variant.", "",
+             f"| variant | mean IAE (m) | worst IAE (m) | limit cycles | worst step overshoot {nominal} / all | "
+             "command sign changes |", "|---|---|---|---|---|---|"]
+    for v in VARIANTS:
+        p = f"{base}.{v}"
+        lines.append(f"| {v} | {c(p + '.mean_iae_m')} | {c(p + '.worst_iae_m')} | {c(p + '.limit_cycles')} | "
+                     f"{c(p + '.worst_overshoot_nominal_percent', suffix=' %')} / "
+                     f"{c(p + '.worst_overshoot_percent', suffix=' %')} | "
+                     f"{c(p + '.sign_changes_min')} .. {c(p + '.sign_changes_max')} |")
+    lines += ["", "Extra cases:", "", "| case | variant | IAE (m) | limit cycle | sign changes (setpoint) | "
+              "step overshoot |", "|---|---|---|---|---|---|"]
+    for extra, e in c.get(f"{base}.extras").items():
+        for v in VARIANTS:
+            p = f"{base}.extras.{extra}"
+            lines.append(f"| {e['description']} | {v} | {c(p + f'.{v}.iae_m')} | "
+                         f"{'yes' if e[v]['limit_cycle'] else 'no'} | {c(p + f'.{v}.sign_changes')} "
+                         f"({c(p + '.setpoint_sign_changes')}) | {c(p + f'.{v}.overshoot_percent', suffix=' %')} |")
+    lines += ["", "Targets for gap_aware:", "", "| target | limit | reached | met |", "|---|---|---|---|"]
+    for target, t in c.get(f"{base}.targets").items():
+        value = t["value"]
+        shown = c(f"{base}.targets.{target}.value") if isinstance(value, (int, float)) and not isinstance(
+            value, bool) else ("yes" if value is True else "no" if value is False else str(value))
+        lines.append(f"| {target} | {t['target']} | {shown} | {'met' if t['met'] else '**not met**'} |")
+    b = c.get(f"{base}.backlash_convergence")
+    lines += ["", f"Backlash estimate from the configured {c(base + '.backlash_convergence.configured_m')} m "
+              "(reversing +-1 m/s every 6 s, 1500 rpm, nominal K):", ""]
+    for i in range(len(b["plants"])):
+        p = f"{base}.backlash_convergence.plants.{i}"
+        after = ", ".join(c(f"{p}.estimate_after_each_reversal_m.{k}") for k in range(5))
+        lines.append(f"- plant {c(p + '.plant_m')} m: after reversals 1..5 {after} m; worst error from the 5th "
+                     f"reversal on {c(p + '.worst_error_after_5_percent', suffix=' %')}")
+    m = f"{base}.margin"
+    lines += ["", f"Margin gain of gap_aware (factor on its k_i): {c(m + '.margin_gain_any_level')} as the smallest "
+              f"over the hold levels 0.05..0.5 m/s, {c(m + '.margin_gain')} at the paper's 0.1 m/s creep hold "
+              f"(factors tried up to {c(m + '.largest_factor_tried')}).", ""]
+    return lines
+
+
+def markdown(data: dict, source: str = str(RESULTS)) -> str:
+    c = Cite(data, source)
+    lines = [f"Generated by `./run python -m bench.control_report` from `{source}` "
+             f"(`./run bench --only control`, {c('benchmarks.control.runtime_s')} s of benchmark); all targets met: "
+             f"{'yes' if c.get('benchmarks.control.all_targets_met') else '**no**'}.", ""]
+    for name in ("grid", "heldout"):
+        lines += grid_tables(c, name)
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m bench.control_report", description=__doc__.splitlines()[0])
+    parser.add_argument("--results", type=Path, default=RESULTS)
+    parser.add_argument("--write", type=Path, help="replace the control-tables section of this page")
+    args = parser.parse_args(argv)
+    text = markdown(json.loads(args.results.read_text()), str(args.results))
+    if args.write is None:
+        print(text)
+        return 0
+    page = args.write.read_text()
+    if START not in page or END not in page:
+        print(f"{args.write}: no {START} ... {END} section", file=sys.stderr)
+        return 2
+    pattern = re.compile(re.escape(START) + ".*?" + re.escape(END), re.S)
+    args.write.write_text(pattern.sub(lambda _: f"{START}\n{text}\n{END}", page))
+    print(f"tables written to {args.write}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
