@@ -107,8 +107,7 @@ class GapAwareController:
         u_ff = self.feedforward.command(r, omega, self.gain.value, lo, hi, moving)
         unlimited = u_ff + scale * self.integral.value
         u = np.where(moving, np.clip(unlimited, lo, hi), 0.0)
-        k_i = self.params.k_i / self.gain.value
-        self.integral.update(error, usable, unlimited, lo, hi, k_i)
+        self.integral.update(error, usable, unlimited, lo, hi, self.params.k_i)
         self.u, self.omega = u, omega.copy()
         closed_mode = np.where(r > 0.0, Mode.STIFF_FORWARD, Mode.STIFF_REVERSE)
         mode = np.where(self.gap.open | ~moving, Mode.SOFT, closed_mode)

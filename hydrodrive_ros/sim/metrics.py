@@ -80,19 +80,35 @@ def step_overshoot(r: np.ndarray, v: np.ndarray, min_step: float = 0.5) -> np.nd
     """Worst step overshoot per column, as a fraction of the step (0 if there is no such step).
 
     A step is a setpoint change of at least ``min_step`` m/s from one sample to the next to a
-    non-zero value; its overshoot is the largest excursion of the true speed ``v`` past the
-    new setpoint, in the step's direction, until the setpoint changes again.
+    non-zero value; an acceleration-limited step (the controller's setpoint guard turns a step
+    into a few samples of at least ``min_step`` each, the last one possibly smaller) counts as
+    one step to its final value. Its overshoot is the largest excursion of the true speed ``v``
+    past the new setpoint, in the step's direction, until the setpoint changes again.
     """
     r = np.asarray(r, dtype=float).reshape(len(r), -1)
     v = np.asarray(v, dtype=float).reshape(len(v), -1)
     worst = np.zeros(r.shape[1])
     for j in range(r.shape[1]):
-        change = np.flatnonzero(np.diff(r[:, j]) != 0.0) + 1
-        ends = np.append(change[1:], len(r))
-        for start, stop in zip(change, ends, strict=True):
-            new, step = r[start, j], r[start, j] - r[start - 1, j]
+        for start, end, stop in _steps(r[:, j], min_step):
+            new, step = r[end, j], r[end, j] - r[start - 1, j]
             if abs(step) < min_step or new == 0.0:
                 continue
             excursion = np.max((v[start:stop, j] - new) * np.sign(step))
             worst[j] = max(worst[j], max(float(excursion), 0.0) / abs(step))
     return worst
+
+
+def _steps(r: np.ndarray, min_step: float) -> list[tuple[int, int, int]]:
+    """(first changed sample, sample of the final value, next change) of every step of ``r``."""
+    change = np.flatnonzero(np.diff(r) != 0.0) + 1
+    out, i = [], 0
+    while i < len(change):
+        first = last = change[i]
+        # merge the following samples of the same direction while the previous change was a step
+        while (i + 1 < len(change) and change[i + 1] == last + 1 and abs(r[last] - r[last - 1]) >= min_step
+               and np.sign(r[last + 1] - r[last]) == np.sign(r[first] - r[first - 1])):
+            i += 1
+            last = change[i]
+        i += 1
+        out.append((first, last, change[i] if i < len(change) else len(r)))
+    return out

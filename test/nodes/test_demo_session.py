@@ -21,7 +21,10 @@ REPO = Path(__file__).resolve().parents[2]
 DOMAIN_ID = "81"
 DURATION_S = 40.0  # ramp up, hold, ramp down through zero (at 35 s) to -1 m/s: one setpoint sign change
 TIME_SCALE = 2.0  # x4 works on an idle machine; x2 leaves margin for a loaded CI runner
-IAE_TOLERANCE = 0.25  # relative to the core simulation of the same profile
+# The bus and the message timing add IAE of their own, about the same in m whichever controller
+# runs: the allowance is 25 % of the paper's variant's core IAE (what it was when three_mode was
+# the default); gap_aware's own IAE is a quarter of that.
+IAE_TOLERANCE = 0.25
 
 
 def _demo(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
@@ -58,8 +61,12 @@ def test_summary_figures_are_sane(demo):
     for name, row in wheels.items():
         assert set(row) == {"iae_m", "sign_changes", "mode_switches", "limit_cycle", "overshoot_percent"}
         core = summary["core_simulation"][name]["iae_m"]
-        if not (math.isfinite(row["iae_m"]) and abs(row["iae_m"] - core) <= IAE_TOLERANCE * core):
-            problems.append(f"{name}: IAE {row['iae_m']:.3f} m vs core simulation {core:.3f} m")
+        paper = summary["paper_core_simulation"]["wheels"][name]["iae_m"]
+        if not (math.isfinite(row["iae_m"]) and abs(row["iae_m"] - core) <= IAE_TOLERANCE * paper):
+            problems.append(f"{name}: IAE {row['iae_m']:.3f} m vs core simulation {core:.3f} m "
+                            f"(allowance {IAE_TOLERANCE * paper:.3f} m)")
+        if summary["variant"] == "gap_aware" and not row["iae_m"] < paper:
+            problems.append(f"{name}: gap_aware IAE {row['iae_m']:.3f} m not below the paper's {paper:.3f} m")
         if row["limit_cycle"]:
             problems.append(f"{name}: limit cycle")
         if row["sign_changes"] != summary["setpoint_sign_changes"]:

@@ -37,3 +37,12 @@ def test_step_overshoot_by_hand():
     assert metrics.step_overshoot(r[:8], v[:8])[0] == pytest.approx(0.3)
     small = np.array([0.0, 0.4, 0.4, 0.4])  # below 0.5 m/s: not a step
     assert metrics.step_overshoot(small, np.array([0.0, 0.9, 0.9, 0.4]))[0] == 0.0
+
+
+def test_acceleration_limited_step_counts_to_its_final_value():
+    r = np.array([2.0, 2.0, 1.0, 0.0, -0.5, -0.5, -0.5, -0.5])  # 2 -> -0.5 at 10 m/s^2, last sample 0.5
+    v = np.array([2.0, 2.0, 1.5, 0.5, -0.3, -1.0, -0.6, -0.5])
+    assert metrics.step_overshoot(r, v)[0] == pytest.approx(0.5 / 2.5)
+    ramp = np.r_[np.zeros(3), 0.6, 1.2, np.linspace(1.22, 2.0, 40)]  # a step, then a slow ramp: not merged on
+    # the step takes the first ramp sample as its (possibly partial) last one, and no more
+    assert metrics.step_overshoot(ramp, np.r_[ramp[:5], ramp[5:] + 0.1])[0] == pytest.approx(0.1 / 1.22)
