@@ -31,7 +31,9 @@ pytestmark = [pytest.mark.vcan, pytest.mark.vcan_realtime]
 
 DOMAIN_ID = 92
 ENGINE_RPM = 1500.0  # headroom above the profile's 2 m/s (K omega = 4 m/s); as the demo
-IAE_TOLERANCE = 0.25  # relative to the core simulation of the same profile
+# allowance |vcan - core| in m: 25 % of the paper's variant's core IAE (the bus's timing costs
+# about the same metres whichever controller runs; test_demo_session does the same)
+IAE_TOLERANCE = 0.25
 STARTUP_S = 60.0  # harness wait for the processes to come up (scaled)
 PLAYER_HZ = 20.0  # setpoint messages per second (the controller samples at 10 Hz)
 VM_TIME_SCALE = 0.5  # sim-s per wall-s in the emulated VM
@@ -133,8 +135,10 @@ def test_closed_loop_ramp_step(system: System, scenario: Scenario):
     # The core closed loop of the same profile: same engine speed, plant_sim's internal step as
     # substeps, the setpoint after the controller's guard (the demo's reference simulation).
     core = reference_simulation(DemoOptions(engine_rpm=ENGINE_RPM), system.config, schedule)
+    paper = reference_simulation(DemoOptions(engine_rpm=ENGINE_RPM), system.config, schedule, "three_mode")
     iae = metrics.iae(result.r, result.v, result.dt)
     core_iae = metrics.iae(schedule.values, core.v, core.dt)  # both against the published profile
+    paper_iae = metrics.iae(schedule.values, paper.v, paper.dt)
     core_rows = summarize(core, list(schedule.names))
     ticks = len(result.t)
     scenario.note(f"{ticks} controller ticks recorded of {len(schedule.values)} expected"
@@ -152,10 +156,10 @@ def test_closed_loop_ramp_step(system: System, scenario: Scenario):
     if neutral_ticks:
         problems.append(f"{neutral_ticks} wheel-ticks in neutral during the profile (stale data?)")
     for j, name in enumerate(schedule.names):
-        ours, ref = float(iae[j]), float(core_iae[j])
-        if not (math.isfinite(ours) and abs(ours - ref) <= IAE_TOLERANCE * ref):
+        ours, ref, allowed = float(iae[j]), float(core_iae[j]), IAE_TOLERANCE * float(paper_iae[j])
+        if not (math.isfinite(ours) and abs(ours - ref) <= allowed):
             problems.append(f"{name}: IAE {ours:.3f} m, core simulation {ref:.3f} m "
-                            f"({100 * (ours - ref) / ref:+.0f} %, allowed ±{100 * IAE_TOLERANCE:.0f} %)")
+                            f"({ours - ref:+.3f} m, allowed ±{allowed:.3f} m)")
         if rows[name]["limit_cycle"]:
             problems.append(f"{name}: limit cycle (metrics.limit_cycle)")
         problems += reversal_problems(name, result, schedule)
