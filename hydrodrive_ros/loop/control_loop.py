@@ -397,7 +397,9 @@ class ControlLoop:
 
     def gap_statuses(self, result: TickResult, prefix: str) -> list[Status]:
         """One /diagnostics status per wheel for its gap: ERROR naming the wheel when the pulses
-        did not return after a reversal (gap_aware), else OK with "gap open" / "gap closed"."""
+        did not return after a reversal (gap_aware), else OK "ok" (open or closed is in the
+        values: the message stays the same while nothing is wrong, so it is not logged at
+        every reversal)."""
         out = []
         factor = self.config.system.gap_aware.fault_factor
         for i, name in enumerate(self.names):
@@ -405,7 +407,7 @@ class ControlLoop:
                 level, message = ERROR, (f"{name}: no encoder pulses after a reversal for more than {factor:g} x the "
                                          "backlash estimate of model travel (gap open, integrator frozen)")
             else:
-                level, message = OK, "gap open" if result.gap.open[i] else "gap closed"
+                level, message = OK, "ok"
             out.append(Status(f"{prefix}gap {name}", level, message, gap_values(result.gap, i), name))
         return out
 

@@ -227,7 +227,8 @@ def test_gap_values_in_wheel_state_and_diagnostics_for_every_variant(variant):
         assert math.isfinite(float(status.values["backlash_estimate_m"]))
     gaps = {s.name: s for s in lp.statuses(result, "c: ") if s.name.startswith("c: gap ")}
     assert sorted(gaps) == [f"c: gap {n}" for n in NAMES]
-    assert all(s.level == OK and s.message == "gap closed" and GAP_KEYS <= set(s.values) for s in gaps.values())
+    assert all(s.level == OK and s.message == "ok" and GAP_KEYS <= set(s.values) for s in gaps.values())
+    assert all(s.values["gap_open"] == "false" for s in gaps.values())
 
 
 def test_pulses_never_returning_is_an_error_naming_the_wheel_then_stale_data_is_neutral():
