@@ -70,7 +70,8 @@ class GapAwareController:
     def set_params(self, control: ControlParams, params: GapAwareParams) -> None:
         """New gains and tuning from the next step on; state and estimates are kept."""
         self.control, self.params = control, params
-        for part in (self.gap, self.backlash, self.gain, self.feedforward):
+        self.gap.set_params(params)
+        for part in (self.backlash, self.gain, self.feedforward):
             part.params = params
 
     def reset(self, mask: np.ndarray | None = None) -> None:

@@ -64,6 +64,18 @@ class GapState:
         self.model_window = np.zeros((self.window, n))
         self.reset()
 
+    def set_params(self, params: GapAwareParams) -> None:
+        """New tuning from the next sample; a new evidence_window keeps the newest samples."""
+        self.params = params
+        window = max(1, int(round(params.evidence_window / self.dt)))
+        if window != self.window:
+            keep = min(window, self.window)
+            for name in ("sensor_window", "model_window"):
+                resized = np.zeros((window, self.n))
+                resized[:keep] = getattr(self, name)[:keep]
+                setattr(self, name, resized)
+            self.window = window
+
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Unknown: gap open, unclean episode, nothing travelled, no fault."""
         index = slice(None) if mask is None else mask

@@ -170,6 +170,16 @@ def test_invalid_measurement_is_no_evidence_and_falls_back_to_the_model():
     assert not w.open and not w.gap.fault[0] and w.measured() == []
 
 
+def test_new_evidence_window_at_run_time():
+    w = closed_forward()
+    w.gap.set_params(GapAwareParams(evidence_window=1.0))
+    assert w.gap.window == 10 and w.gap.sensor_window.shape == (10, 1)
+    w.feed(moving(1, 5, sensor=0.0))  # 0.5 m without a pulse: not yet a whole (1 s) window of it
+    assert not w.open
+    w.feed(moving(1, 5, sensor=0.0))
+    assert w.open
+
+
 def test_reset_mask_restarts_one_wheel():
     gap = GapState(2, PARAMS, 0.1)
     for _ in range(10):
