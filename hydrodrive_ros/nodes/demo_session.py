@@ -39,6 +39,7 @@ import yaml
 
 from hydrodrive_ros.can.candump import CandumpWriter
 from hydrodrive_ros.kinematics.layouts import make_layout
+from hydrodrive_ros.loop.control_loop import configured_variant
 from hydrodrive_ros.loop.setpoint_guard import GuardParams, guard_profile
 from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_kinematics, load_system, read_yaml
 from hydrodrive_ros.sim.closed_loop import simulate_closed_loop
@@ -54,6 +55,7 @@ EFFECT_NAMES = ("deadzone", "saturation", "reverse_gain_ratio", "rate_limit", "e
 EXECUTOR_MODES = ("single", "threads")
 STOP_ORDER = ("twist_to_wheels", "controller", "can_bridge", "plant_sim")  # controller neutral first, pump last
 CMD_VEL_NODE = "twist_to_wheels"  # the extra node of --cmd-vel
+PAPER_VARIANT = "three_mode"  # simulated beside the demo's controller for comparison
 
 
 class DemoError(RuntimeError):
@@ -402,10 +404,10 @@ def _node_section(config: Path, node: str) -> dict:
     return section.get("ros__parameters", {}) or {}
 
 
-def reference_simulation(opts: DemoOptions, system, schedule: SetpointSchedule):
+def reference_simulation(opts: DemoOptions, system, schedule: SetpointSchedule, variant: str | None = None):
     """The core closed loop of what the demo runs, for comparison: the setpoint after the controller's
     guard (clamp, acceleration limit), the plant stepped at plant_sim's internal_step, the nominal
-    plant (no hidden effects from --plant-param)."""
+    plant (no hidden effects from --plant-param), the controller's configured variant (or ``variant``)."""
     controller = _node_section(opts.config, "controller")
     guard = GuardParams(**{k: float(controller[k]) for k in ("max_speed", "max_accel", "setpoint_timeout",
                                                             "timeout_decel") if k in controller})
@@ -413,7 +415,8 @@ def reference_simulation(opts: DemoOptions, system, schedule: SetpointSchedule):
     substeps = max(1, int(round(system.sample_time / float(plant.get("internal_step", 0.01)))))
     r = guard_profile(schedule.values, system.sample_time, guard)
     return simulate_closed_loop(r, opts.engine_rpm / 60.0, system.wheel_list, system.control,
-                                dt=system.sample_time, encoder=system.encoder, seed=0, substeps=substeps)
+                                dt=system.sample_time, encoder=system.encoder, seed=0, substeps=substeps,
+                                variant=variant or configured_variant(opts.config), gap_aware=system.gap_aware)
 
 
 SERIES_KEYS = ("r", "u", "y", "v", "speed", "mode", "beta")
@@ -443,9 +446,12 @@ def _write_outputs(opts: DemoOptions, system, schedule: SetpointSchedule, record
         raise DemoError(f"the controller published {recorder.tick_count} wheel states: no closed loop to report")
     demo = summarize_demo(result, schedule)
     core = reference_simulation(opts, system, schedule)
+    paper = reference_simulation(opts, system, schedule, PAPER_VARIANT)
     summary = {
+        "variant": configured_variant(opts.config),
         "wheels": demo.rows,
         "core_simulation": summarize(core, list(schedule.names)),
+        "paper_core_simulation": {"variant": PAPER_VARIANT, "wheels": summarize(paper, list(schedule.names))},
         "profile": opts.profile, "duration_s": schedule.duration_s, "engine_rpm": opts.engine_rpm,
         "bus": opts.bus, "time_scale": opts.time_scale, "plant_params": opts.plant_params,
         "setpoint_sign_changes": demo.setpoint_sign_changes,

@@ -2,7 +2,8 @@
 
 The paper's Fig. 6 shows the closed loop on ramp-type setpoints (left) and steps (right);
 their shapes are in ``config/profiles.yaml``. ``paper_ramp_step`` is the ramps followed by
-the steps, the profile the demo and the integration tests drive.
+the steps, the profile the demo and the integration tests drive. A profile of kind ``join``
+plays its ``parts`` one after the other (each part's first sample dropped after the first).
 """
 
 from __future__ import annotations
@@ -80,9 +81,15 @@ def load(name: str, dt: float, path: str | Path = PROFILES_FILE) -> np.ndarray:
         first, second = load("paper_ramp", dt, path), load("paper_steps", dt, path)
         return np.concatenate([first, second[1:]])
     spec = _spec(document, name, path)
+    if spec.get("kind") == "join":
+        names = spec.get("parts") or []
+        if not names or name in names:
+            raise ParameterError(f"{path}: {name}.parts must name other profiles")
+        parts = [load(part, dt, path) for part in names]
+        return np.concatenate([parts[0], *(p[1:] for p in parts[1:])])
     kinds = {"ramp": ramp, "steps": steps}
     if spec.get("kind") == "twist":
         raise ParameterError(f"{path}: {name} is a twist profile: use ./run demo --cmd-vel {name}")
     if spec.get("kind") not in kinds:
-        raise ParameterError(f"{path}: {name}.kind must be one of {sorted(kinds)}")
+        raise ParameterError(f"{path}: {name}.kind must be one of {sorted([*kinds, 'join'])}")
     return kinds[spec["kind"]](spec["points"], dt)
