@@ -81,6 +81,15 @@ ALLOWED = {
     "4.5 s": "start of a turn's steady part after a reversal (orchard_rows definition)",
     "2.6 s": "length of that steady window (orchard_rows definition)",
     "1.0 s": "diagnostics_period default",
+    "0.72 m": "sensor backlash of wheel 1 (Table 1), rounded",
+    "0.31 s": "eq. 1 time constant from Table 1's pole a",
+    "0.31 m": "travel in that lag at 1 m/s (0.31 s x 1 m/s, arithmetic)",
+    "0.05 s": "gap_aware.ff_time_constant default; extra delay of a held-out case (bench definition)",
+    "6 s": "reversal period of the backlash-convergence run (bench definition)",
+    "0.162 x": "K of Table 1 in a worked formula",
+    "0.8 x": "the grid's K factor in a worked formula",
+    "0.25x": "lower bound of the backlash estimate (issue 8)",
+    "10 ms": "timing jitter injected in the controller tests (test definition)",
 }
 
 
