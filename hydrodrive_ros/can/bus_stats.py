@@ -25,6 +25,10 @@ COUNTERS = (
     "reconnects",  # successful re-opens of the bus after an error
     "rejected_inputs",  # ROS inputs refused (wrong length, unknown names)
     "stale_commands",  # pump commands older than command_timeout on arrival: never sent
+    "unstamped_commands",  # pump commands without a header stamp (age unknown): never sent
+    "future_commands",  # pump commands stamped ahead of the node clock (clock mismatch): never sent
+    "inactive_commands",  # pump commands while the bridge is not active (lifecycle): never sent
+    "foreign_engine_frames",  # EEC1 from a source address other than engine_source_address: not used
 )
 
 

@@ -12,6 +12,12 @@ A vehicle with another CAN map changes ``config/hydrodrive.dbc`` and the names i
 Encoder and command frames carry a 4-bit alive counter and an 8-bit checksum (CRC-8
 SAE-J1850 over the other data bytes and the 29-bit id). Unknown ids decode to ``None``; a
 known id with the wrong length or a bad checksum raises ``FrameDropped``, never decodes.
+
+J1939 addressing (``j1939``): a 29-bit frame is matched by its PGN with the priority ignored.
+Encoder and command frames must also come from the source address of their DBC id; EEC1 is
+matched by PGN from any source address, and the decoded ``EngineSpeed`` carries the address
+it came from (the bridge decides which engine controller it listens to). ``can_filters``
+gives the python-can / kernel filters that let exactly these frames through.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ from pathlib import Path
 import can
 import cantools
 
+from hydrodrive_ros.can import j1939
 from hydrodrive_ros.parameters import ParameterError
 
 ENGINE_ERROR = range(0xFE00, 0xFF00)  # SPN 190 raw: error indicator
@@ -115,6 +122,7 @@ class EngineSpeed:
     rpm: float | None
     status: str
     raw: int
+    source_address: int = 0  # J1939 SA of the EEC1 frame
 
     @property
     def valid(self) -> bool:
@@ -146,15 +154,15 @@ class CommandFrame:
     alive: int
 
 
-def engine_speed_from_raw(raw: int, scale: float = 0.125, offset: float = 0.0) -> EngineSpeed:
+def engine_speed_from_raw(raw: int, scale: float = 0.125, offset: float = 0.0, source_address: int = 0) -> EngineSpeed:
     """SPN 190 raw value to engine speed; J1939 error / not-available ranges give no number."""
     if raw in ENGINE_NOT_AVAILABLE:
-        return EngineSpeed(None, "not_available", raw)
+        return EngineSpeed(None, "not_available", raw, source_address)
     if raw in ENGINE_ERROR:
-        return EngineSpeed(None, "error", raw)
+        return EngineSpeed(None, "error", raw, source_address)
     if raw > ENGINE_MAX_VALID:
-        return EngineSpeed(None, "reserved", raw)
-    return EngineSpeed(raw * scale + offset, "ok", raw)
+        return EngineSpeed(None, "reserved", raw, source_address)
+    return EngineSpeed(raw * scale + offset, "ok", raw, source_address)
 
 
 @dataclass
@@ -179,7 +187,9 @@ class CanMap:
             raise ParameterError(f"can_map.dbc_file: {path}: file not found") from exc
         except Exception as exc:  # cantools raises several parser errors
             raise ParameterError(f"can_map.dbc_file: {path}: not a valid DBC file: {exc}") from exc
-        self._by_id: dict[int, _Entry] = {}
+        self._by_id: dict[int, _Entry] = {}  # the DBC ids
+        self._by_key: dict[tuple[int, int], _Entry] = {}  # (PGN, SA) of encoder and command frames
+        self._by_pgn: dict[int, _Entry] = {}  # PGN of frames accepted from any SA (EEC1)
         self.engine = self._add(KIND_ENGINE, 0, config.engine_message, [config.engine_speed_signal], False)
         self.encoders = [self._add(KIND_ENCODER, i, name, [config.pulse_count_signal, config.sample_time_signal],
                                    True) for i, name in enumerate(config.encoder_messages)]
@@ -210,6 +220,11 @@ class CanMap:
                 raise ParameterError(f"can_map: {name}.{checksum.name} must be one whole byte")
             entry.checksum_byte = checksum.start // 8
         self._by_id[message.frame_id] = entry
+        if message.is_extended_frame:
+            if kind == KIND_ENGINE:
+                self._by_pgn[j1939.pgn(message.frame_id)] = entry
+            else:
+                self._by_key[j1939.key(message.frame_id)] = entry
         return entry
 
     @staticmethod
@@ -221,14 +236,38 @@ class CanMap:
 
     @property
     def frame_ids(self) -> set[int]:
+        """The ids of the DBC (the priorities and source addresses this package sends with)."""
         return set(self._by_id)
 
+    def _lookup(self, frame_id: int) -> _Entry | None:
+        """The map entry of a frame: exact id, else J1939 (PGN, SA) with any priority, else PGN for EEC1."""
+        entry = self._by_id.get(frame_id)
+        if entry is not None or frame_id <= 0x7FF:
+            return entry
+        return self._by_key.get(j1939.key(frame_id)) or self._by_pgn.get(j1939.pgn(frame_id))
+
     def is_known(self, frame_id: int) -> bool:
-        return frame_id in self._by_id
+        return self._lookup(frame_id) is not None
 
     def kind_of(self, frame_id: int) -> str | None:
-        entry = self._by_id.get(frame_id)
+        entry = self._lookup(frame_id)
         return entry.kind if entry else None
+
+    def can_filters(self) -> list[dict]:
+        """python-can ``can_filters`` passing every frame this map decodes (SocketCAN: kernel filters).
+
+        Priority bits are masked out; encoder and command frames must match their source
+        address, EEC1 passes from every source address (so a foreign engine controller can be
+        reported).
+        """
+        out = []
+        for frame_id, entry in sorted(self._by_id.items()):
+            if not entry.message.is_extended_frame:
+                out.append({"can_id": frame_id, "can_mask": 0x7FF, "extended": False})
+                continue
+            mask = j1939.filter_mask(match_source=entry.kind != KIND_ENGINE)
+            out.append({"can_id": frame_id & mask, "can_mask": mask, "extended": True})
+        return out
 
     # ---- checksum --------------------------------------------------------------------------
     @staticmethod
@@ -241,7 +280,7 @@ class CanMap:
     # ---- decode ----------------------------------------------------------------------------
     def decode(self, frame_id: int, data: bytes | bytearray) -> EngineSpeed | EncoderFrame | CommandFrame | None:
         """Decode one frame; None for an id not on the map; FrameDropped for a bad frame."""
-        entry = self._by_id.get(frame_id)
+        entry = self._lookup(frame_id)
         if entry is None:
             return None
         message = entry.message
@@ -253,7 +292,8 @@ class CanMap:
         raw = message.decode(bytes(data), decode_choices=False, scaling=False)
         c = self.config
         if entry.kind == KIND_ENGINE:
-            return engine_speed_from_raw(int(raw[c.engine_speed_signal]), self._engine_scale, self._engine_offset)
+            return engine_speed_from_raw(int(raw[c.engine_speed_signal]), self._engine_scale, self._engine_offset,
+                                         j1939.source_address(frame_id))
         alive = int(raw[c.alive_counter_signal])
         if entry.kind == KIND_ENCODER:
             return EncoderFrame(entry.index, int(raw[c.pulse_count_signal]), int(raw[c.sample_time_signal]), alive)
@@ -274,8 +314,12 @@ class CanMap:
         return can.Message(arbitration_id=message.frame_id, data=data, is_extended_id=message.is_extended_frame,
                            timestamp=timestamp)
 
-    def encode_engine_speed(self, rpm: float | None, status: str = "ok", timestamp: float = 0.0) -> can.Message:
-        """EEC1 frame: ``rpm`` for status "ok"; "error" sends 0xFE00, "not_available" 0xFFFF."""
+    def encode_engine_speed(self, rpm: float | None, status: str = "ok", timestamp: float = 0.0, *,
+                            priority: int | None = None, source_address: int | None = None) -> can.Message:
+        """EEC1 frame: ``rpm`` for status "ok"; "error" sends 0xFE00, "not_available" 0xFFFF.
+
+        ``priority`` / ``source_address`` replace those of the DBC id (another engine controller).
+        """
         if status == "error":
             raw = ENGINE_ERROR.start
         elif status == "not_available" or rpm is None or not math.isfinite(rpm):
@@ -284,7 +328,12 @@ class CanMap:
             raw = min(max(round((rpm - self._engine_offset) / self._engine_scale), 0), ENGINE_MAX_VALID)
         else:
             raise ValueError(f"unknown engine speed status {status!r}")
-        return self._frame(self.engine, {self.config.engine_speed_signal: raw}, timestamp)
+        msg = self._frame(self.engine, {self.config.engine_speed_signal: raw}, timestamp)
+        if priority is not None or source_address is not None:
+            fid = msg.arbitration_id
+            msg.arbitration_id = j1939.make_id(j1939.priority(fid) if priority is None else priority, j1939.pgn(fid),
+                                               j1939.source_address(fid) if source_address is None else source_address)
+        return msg
 
     def encode_encoder(self, index: int, count: int, sample_time_ms: int, alive: int,
                        timestamp: float = 0.0) -> can.Message:

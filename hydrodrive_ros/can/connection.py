@@ -37,12 +37,17 @@ def interface_down(channel: str, sys_net: Path = Path("/sys/class/net")) -> bool
     return not flags & IFF_UP
 
 
-def make_bus_factory(interface: str, channel: str, bitrate: int) -> BusFactory:
-    """Factory for a python-can bus that never receives its own transmissions."""
+def make_bus_factory(interface: str, channel: str, bitrate: int, can_filters: list[dict] | None = None) -> BusFactory:
+    """Factory for a python-can bus that never receives its own transmissions.
+
+    ``can_filters`` (python-can format, e.g. ``CanMap.can_filters()``): only matching frames are
+    received; SocketCAN applies them in the kernel, other interfaces in python-can.
+    """
     def make() -> can.BusABC:
         if interface == "socketcan" and interface_down(channel):
             raise OSError(f"{channel} is down")
-        kwargs: dict = {"interface": interface, "channel": channel, "receive_own_messages": False}
+        kwargs: dict = {"interface": interface, "channel": channel, "receive_own_messages": False,
+                        "can_filters": can_filters}
         if interface not in ("socketcan", "virtual"):  # socketcan's bitrate is set with `ip link`
             kwargs["bitrate"] = bitrate
         return can.Bus(**kwargs)

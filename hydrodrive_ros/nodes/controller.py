@@ -1,4 +1,16 @@
-"""``controller``: the 10 Hz wheel-speed controller node (thin ROS shell over control_loop).
+"""``controller``: the 10 Hz wheel-speed controller, a managed (lifecycle) node over control_loop.
+
+States (``ros2 lifecycle get /controller``):
+
+* unconfigured: parameters declared, nothing subscribed or published. ``configure`` validates
+  every parameter (ranges, open_loop_file) and creates topics and timer; a bad value fails the
+  transition with one log line and the node stays unconfigured.
+* inactive: inputs are received (encoder and engine data health stays current) but no pump
+  command is published; /diagnostics says "inactive".
+* active: every tick publishes the pump command. ``activate`` starts like a restart: soft mode,
+  observer reset, setpoint 0 (then ramped to the setpoints). ``deactivate`` publishes neutral
+  (u = 0 on every wheel) at once, i.e. within the cycle, then no more pump commands.
+* ``cleanup`` / ``shutdown`` (SIGINT, SIGTERM) / an error: neutral first (when it was active).
 
 Subscribes to setpoints (SETPOINT JointState, wheel_setpoint(w) Float64), measured unsigned
 wheel speeds (MEASURED_SPEED) and engine speed (ENGINE_SPEED); each tick of one timer (node
@@ -8,7 +20,8 @@ publishes PUMP_COMMAND (effort[i] = u, header stamp = the tick time), WHEEL_STAT
 "controller node" for parameters and topics.
 
     ros2 run hydrodrive_ros controller --ros-args --params-file config/hydrodrive.yaml
-    python -m hydrodrive_ros.nodes.controller --ros-args -p max_speed:=2.0
+    ros2 lifecycle set /controller configure && ros2 lifecycle set /controller activate
+    python -m hydrodrive_ros.nodes.controller --ros-args -p max_speed:=2.0 -p autostart:=true
 """
 
 from __future__ import annotations
@@ -19,10 +32,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.duration import Duration
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
@@ -40,6 +53,9 @@ from hydrodrive_ros.loop.control_loop import (
 )
 from hydrodrive_ros.loop.input_health import data_time
 from hydrodrive_ros.nodes import topics
+from hydrodrive_ros.nodes.diagnostics import status_msg
+from hydrodrive_ros.nodes.managed import AUTOSTART, FAILURE, SUCCESS, shut_down
+from hydrodrive_ros.nodes.node_parameters import declare
 from hydrodrive_ros.nodes.runner import run_node
 from hydrodrive_ros.parameters import DEFAULT_CONFIG, ParameterError, SystemConfig, load_system
 
@@ -80,84 +96,160 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return d
 
 
-def status_msg(status: Status) -> DiagnosticStatus:
-    return DiagnosticStatus(level=bytes([status.level]), name=status.name, message=status.message,
-                            hardware_id=status.hardware_id,
-                            values=[KeyValue(key=k, value=v) for k, v in status.values.items()])
-
-
-class ControllerNode(Node):
-    """The controller node. Raises ParameterError (one line, names the parameter) on bad parameters."""
+class ControllerNode(LifecycleNode):
+    """The controller node; bad parameters fail its ``configure`` transition (one log line naming it)."""
 
     def __init__(self, node_name: str = "controller", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        try:
-            self.config = self._declare_parameters()
-        except BaseException:
-            super().destroy_node()
-            raise
-        self.loop = ControlLoop(self.config)
+        self.errors: dict[str, str] = {}  # parameter -> why its value was refused
+        self.configure_error = ""  # the line the last failed configure logged
+        self.names = self._declare_parameters()
+        self.autostart = bool(declare(self, [AUTOSTART])["autostart"])
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.config = None
+        self.loop: ControlLoop | None = None
+        self.active = False
         self._pending = None
-        self._stopped = False
         self._throttle = DiagnosticsThrottle()
         self._logged: dict[str, tuple[int, str]] = {}
         self._prefix = f"{self.get_name()}: "
-        self.pump_pub = self.create_publisher(JointState, topics.PUMP_COMMAND, topics.COMMANDS_QOS)
-        self.state_pub = self.create_publisher(DiagnosticArray, topics.WHEEL_STATE, topics.STATE_QOS)
-        self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.STATE_QOS)
-        self.create_subscription(JointState, topics.SETPOINT, self._on_setpoints, topics.COMMANDS_QOS)
-        for wheel in self.loop.names:
-            self.create_subscription(Float64, topics.wheel_setpoint(wheel),
-                                     lambda msg, w=wheel: self._on_wheel_setpoint(w, msg), topics.COMMANDS_QOS)
-        self.create_subscription(JointState, topics.MEASURED_SPEED, self._on_speed, topics.MEASUREMENTS_QOS)
-        self.create_subscription(JointState, topics.ENGINE_SPEED, self._on_engine, topics.MEASUREMENTS_QOS)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.timer = self.create_timer(self.config.system.sample_time, self._tick)
-        self.get_logger().info(
-            f"{self.config.settings.mode}, {self.config.settings.variant}, wheels {', '.join(self.loop.names)}, "
-            f"period {self.config.system.sample_time:g} s")
+        self._entities: list[Any] = []
+        self.get_logger().info(f"unconfigured: ros2 lifecycle set /{self.get_name()} configure")
 
-    # -- parameters --------------------------------------------------------------------------
+    # -- parameters: declared at construction, validated in configure and in the on-set callback ----
 
-    def _declare_parameters(self):
+    def _declare_parameters(self) -> list[str]:
         overrides = getattr(self, "_parameter_overrides", {})
         path = default_config_path()
         defaults: SystemConfig | None = load_system(path) if path else None
         names = self._declare_wheel_names(overrides, defaults)
         specs = parameter_specs(defaults, names)
-        self._param_names = [s.name for s in specs]
+        self._specs = {s.name: s for s in specs}
         for spec in specs:
             value = overrides[spec.name].value if spec.name in overrides else spec.default
-            check_value(spec, value)
-            if spec.kind == "double" and isinstance(value, int):
+            try:
+                check_value(spec, value)
+            except ParameterError as exc:
+                self.errors[spec.name] = str(exc)
+                overrides.pop(spec.name, None)
+                value = spec.default
+            if spec.kind == "double" and isinstance(value, int) and spec.name in overrides:
                 # "max_speed: 4" in YAML or -p max_speed:=4 means 4.0; ROS would refuse the integer.
                 overrides[spec.name] = Parameter(spec.name, value=float(value))
             default = spec.default if spec.default is not None else _PARAM_TYPES[spec.kind]
             self.declare_parameter(spec.name, default, descriptor(spec))
-        return configure(self._values(), names)
+        return names
 
     def _declare_wheel_names(self, overrides, defaults: SystemConfig | None) -> list[str]:
         default = defaults.wheel_names if defaults else None
         spec = ParamSpec("wheel_names", default, "string_array", "wheels, in the order of all per-wheel arrays",
                          read_only=True)
-        names = check_value(spec, overrides["wheel_names"].value if "wheel_names" in overrides else default)
-        if not names or len(set(names)) != len(names):
-            raise ParameterError(f"wheel_names: expected a non-empty list of distinct names, got {names!r}")
+        names = overrides["wheel_names"].value if "wheel_names" in overrides else default
+        try:
+            names = check_value(spec, names)
+            if not names or len(set(names)) != len(names):
+                raise ParameterError(f"wheel_names: expected a non-empty list of distinct names, got {names!r}")
+        except ParameterError as exc:
+            self.errors["wheel_names"] = str(exc)
+            overrides.pop("wheel_names", None)
+            names = list(default or ["wheel_1"])
         self.declare_parameter("wheel_names", default or Parameter.Type.STRING_ARRAY, descriptor(spec))
         return names
 
     def _values(self) -> dict[str, Any]:
-        return {p.name: p.value for p in self.get_parameters(self._param_names)}
+        return {p.name: p.value for p in self.get_parameters(list(self._specs))}
 
-    def _on_set_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
-        values = self._values()
-        values.update({p.name: p.value for p in params})
+    def _validate_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
+        """On-set callback: accept a change only if the whole configuration stays valid (changes nothing)."""
         try:
-            config = configure(values, self.loop.names)
+            if self.loop is None:
+                for p in params:
+                    if p.name in self._specs:
+                        check_value(self._specs[p.name], p.value)
+            else:
+                configure({**self._values(), **{p.name: p.value for p in params}}, self.names)
         except ParameterError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
-        self._pending = config  # applied at the start of the next tick
         return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params: Sequence[Parameter]) -> None:
+        """Post-set callback: the accepted values take effect at the start of the next tick."""
+        for p in params:
+            self.errors.pop(p.name, None)
+        if self.loop is not None:
+            self._pending = configure(self._values(), self.names)
+
+    # -- lifecycle ---------------------------------------------------------------------------
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            if self.errors:
+                raise ParameterError(next(iter(self.errors.values())))
+            self.config = configure(self._values(), self.names)
+        except ParameterError as exc:
+            self.configure_error = str(exc)
+            self.get_logger().error(f"configure failed: {exc}")
+            return FAILURE
+        self.loop = ControlLoop(self.config)
+        self._pending = None
+        self.pump_pub = self.create_publisher(JointState, topics.PUMP_COMMAND, topics.COMMANDS_QOS)
+        self.state_pub = self.create_publisher(DiagnosticArray, topics.WHEEL_STATE, topics.STATE_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.STATE_QOS)
+        subs = [self.create_subscription(JointState, topics.SETPOINT, self._on_setpoints, topics.COMMANDS_QOS)]
+        for wheel in self.loop.names:
+            subs.append(self.create_subscription(Float64, topics.wheel_setpoint(wheel),
+                                                 lambda msg, w=wheel: self._on_wheel_setpoint(w, msg),
+                                                 topics.COMMANDS_QOS))
+        subs.append(self.create_subscription(JointState, topics.MEASURED_SPEED, self._on_speed,
+                                             topics.MEASUREMENTS_QOS))
+        subs.append(self.create_subscription(JointState, topics.ENGINE_SPEED, self._on_engine,
+                                             topics.MEASUREMENTS_QOS))
+        self.timer = self.create_timer(self.config.system.sample_time, self._tick)
+        self._entities = [self.pump_pub, self.state_pub, self.diag_pub, *subs, self.timer]
+        self.get_logger().info(
+            f"configured: {self.config.settings.mode}, {self.config.settings.variant}, wheels "
+            f"{', '.join(self.loop.names)}, period {self.config.system.sample_time:g} s; inactive (no pump command)")
+        return SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        # A fresh start: soft mode, observer reset, setpoint 0 (ramped to what the setpoints say).
+        self.loop.controller.reset()
+        self.loop.guard.clear()
+        self.active = True
+        self.get_logger().info("active: pump commands published")
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._neutral("deactivated")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._release()
+        self.get_logger().info("unconfigured")
+        return SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.stop("shutting down")
+        self._release()
+        return SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.get_logger().error(f"error in state {state.label}: neutral commanded; unconfigured")
+        self._neutral("error", always=True)
+        self._release()
+        return SUCCESS
+
+    def _release(self) -> None:
+        for entity in self._entities:
+            if hasattr(entity, "cancel"):
+                self.destroy_timer(entity)
+            elif hasattr(entity, "publish"):
+                self.destroy_publisher(entity)
+            else:
+                self.destroy_subscription(entity)
+        self._entities = []
+        self.loop, self.active = None, False
 
     # -- inputs ------------------------------------------------------------------------------
 
@@ -196,13 +288,16 @@ class ControllerNode(Node):
     # -- tick --------------------------------------------------------------------------------
 
     def _tick(self) -> None:
-        if self._stopped:
+        if self.loop is None:
             return
         stamp = self.get_clock().now()
         now = stamp.nanoseconds * 1e-9
         if self._pending is not None:
             self.loop.reconfigure(self._pending)
             self.config, self._pending = self._pending, None
+        if not self.active:
+            self._tick_inactive(now, stamp)
+            return
         result = self.loop.tick(now)
         self._publish_command(result.u, stamp)
         self._publish_state(result, stamp)
@@ -210,6 +305,13 @@ class ControllerNode(Node):
         if self._throttle.due(now, statuses, self.config.settings.diagnostics_period):
             self._publish_diagnostics(statuses, stamp)
         self._log_changes(statuses)
+
+    def _tick_inactive(self, now: float, stamp) -> None:
+        """Inactive: no pump command, no control step; /diagnostics says so."""
+        statuses = [Status(f"{self._prefix}modes", 0, f"inactive: no pump command (ros2 lifecycle set "
+                                                      f"/{self.get_name()} activate)")]
+        if self._throttle.due(now, statuses, self.config.settings.diagnostics_period):
+            self._publish_diagnostics(statuses, stamp)
 
     def _publish_command(self, u, stamp) -> None:
         msg = JointState(name=list(self.loop.names), effort=[float(x) for x in u])
@@ -242,31 +344,33 @@ class ControllerNode(Node):
                     self.get_logger().info(text)
             self._logged[s.name] = key
 
-    # -- stop --------------------------------------------------------------------------------
+    # -- neutral -----------------------------------------------------------------------------
 
-    def stop(self, reason: str = "shutting down") -> None:
-        """Publish neutral (u = 0 on every wheel) and stop ticking; waits briefly for acknowledgement."""
-        if self._stopped:
-            return
-        self._stopped = True
-        self.timer.cancel()
-        if not self.context.ok():
-            return
+    def _neutral(self, reason: str, always: bool = False) -> bool:
+        """If active (or ``always``): publish neutral (u = 0 on every wheel) now; no pump command after it."""
+        was_active, self.active = self.active, False
+        if not (was_active or always) or self.loop is None or not self.context.ok():
+            return False
         stamp = self.get_clock().now()
         self._publish_command(self.loop.neutral(), stamp)
         self._publish_diagnostics([Status(f"{self._prefix}modes", 0, f"stopped ({reason}): neutral commanded")],
                                   stamp)
-        self.pump_pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
-        self.get_logger().info(f"{reason}: neutral commanded")
+        self.get_logger().info(f"{reason}: neutral commanded, no more pump commands")
+        return True
+
+    def stop(self, reason: str = "shutting down") -> None:
+        """Neutral now, then wait briefly until the subscribers (the bridge) acknowledged it."""
+        if self._neutral(reason):
+            self.pump_pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
 
     def destroy_node(self) -> None:
-        if hasattr(self, "loop"):
-            self.stop()
+        if hasattr(self, "_entities"):
+            shut_down(self)
         super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:
-    """Console entry ``controller``: run until SIGINT/SIGTERM (neutral published first), exit 0."""
+    """Console entry ``controller``: wait unconfigured (or ``autostart``), until SIGINT/SIGTERM; exit 0."""
     return run_node("controller", ControllerNode, args)
 
 

@@ -2,7 +2,9 @@
 
 ``Spec`` describes one parameter (default, range or choices, read-only); ``declare`` declares
 a list of them on a node and returns their values, raising ``ParameterError`` with the
-parameter name and the allowed range for a bad value from YAML or the command line.
+parameter name and the allowed range for a bad value from YAML or the command line, or, given
+an ``errors`` dict (the lifecycle nodes), recording that line under the parameter's name and
+declaring the default instead, so that the node's ``configure`` transition can fail with it.
 ``check_changes`` validates ``ros2 param set`` changes for an on-set-parameters callback.
 ``declare_system`` declares the shared ``/**`` parameters of config/hydrodrive.yaml (sample
 time, wheels, encoder) and returns the core's SystemConfig.
@@ -77,8 +79,12 @@ class Spec:
         return None
 
 
-def declare(node: Node, specs: Iterable[Spec]) -> dict[str, Any]:
-    """Declare ``specs`` on ``node``; ParameterError (one line) for a value not allowed."""
+def declare(node: Node, specs: Iterable[Spec], errors: dict[str, str] | None = None) -> dict[str, Any]:
+    """Declare ``specs`` on ``node``; ParameterError (one line) for a value not allowed.
+
+    With ``errors``, a value not allowed is recorded there (name -> line) and the default
+    declared instead of raising.
+    """
     values = {}
     overrides = getattr(node, "_parameter_overrides", {})
     for spec in specs:
@@ -91,10 +97,17 @@ def declare(node: Node, specs: Iterable[Spec]) -> dict[str, Any]:
         except ParameterException as exc:
             reason = _reason(exc)
             where = f" {spec.allowed()}" if reason.endswith("range") else f"; allowed: {spec.allowed()}"
-            raise ParameterError(f"parameter {spec.name}: {reason}{where}") from None
+            line = f"parameter {spec.name}: {reason}{where}"
+            if errors is None:
+                raise ParameterError(line) from None
+            errors[spec.name] = line
+            overrides.pop(spec.name, None)
+            value = node.declare_parameter(spec.name, spec.default, spec.descriptor()).value
         problem = spec.check(value)
         if problem:
-            raise ParameterError(f"parameter {problem}")
+            if errors is None:
+                raise ParameterError(f"parameter {problem}")
+            errors[spec.name] = f"parameter {problem}"
         values[spec.name] = value
     return values
 
@@ -126,14 +139,14 @@ def default_system() -> SystemConfig:
     return load_system(package_file("config", "hydrodrive.yaml"))
 
 
-def declare_system(node: Node) -> SystemConfig:
+def declare_system(node: Node, errors: dict[str, str] | None = None) -> SystemConfig:
     """Declare sample_time, wheel_names, <wheel>.{K,a,backlash,delay,k_noise}, encoder.*; validate."""
     base = default_system()
     values = declare(node, [
         Spec("sample_time", base.sample_time, "controller period and model sample time, s", 0.001, 10.0,
              read_only=True),
         Spec("wheel_names", base.wheel_names, "wheel names, in pump / encoder-frame order", read_only=True),
-    ])
+    ], errors)
     names = list(values["wheel_names"])
     data: dict[str, Any] = {"sample_time": values["sample_time"], "wheel_names": names}
     template = base.wheel_list[0]
@@ -141,22 +154,26 @@ def declare_system(node: Node) -> SystemConfig:
         wheel = base.wheels.get(name, template)
         specs = [Spec(f"{name}.{key}", float(getattr(wheel, key)), f"{name} {key} (Table 1)",
                       bound.lo, bound.hi, read_only=True) for key, bound in WheelParams.BOUNDS.items()]
-        data[name] = {s.name.split(".", 1)[1]: v for s, v in zip(specs, declare(node, specs).values(), strict=True)}
+        data[name] = {s.name.split(".", 1)[1]: v
+                      for s, v in zip(specs, declare(node, specs, errors).values(), strict=True)}
     enc = EncoderParams.BOUNDS
     encoder = declare(node, [
         Spec("encoder.pulses_per_rev", float(base.encoder.pulses_per_rev), "encoder pulses per wheel rev",
              enc["pulses_per_rev"].lo, enc["pulses_per_rev"].hi, read_only=True),
         Spec("encoder.wheel_circumference", float(base.encoder.wheel_circumference), "m per wheel rev",
              0.001, enc["wheel_circumference"].hi, read_only=True),
-    ])
+    ], errors)
     data["encoder"] = {k.split(".", 1)[1]: v for k, v in encoder.items()}
     try:
         return system_from_mapping(data)
     except ParameterError as exc:
-        raise ParameterError(f"parameter {exc}") from None
+        if errors is None:
+            raise ParameterError(f"parameter {exc}") from None
+        errors["system"] = f"parameter {exc}"
+        return base
 
 
-def declare_can_map(node: Node, n_wheels: int) -> CanMapConfig:
+def declare_can_map(node: Node, n_wheels: int, errors: dict[str, str] | None = None) -> CanMapConfig:
     """Declare ``can_map.*`` (DBC path, message and signal names) and return the CanMapConfig."""
     d = CanMapConfig()
     specs = [Spec("can_map.dbc_file", d.dbc_file, "DBC file; empty: the package's config/hydrodrive.dbc",
@@ -169,10 +186,12 @@ def declare_can_map(node: Node, n_wheels: int) -> CanMapConfig:
                       read_only=True))
     specs.append(Spec("can_map.command_messages", list(d.command_messages), "pump command message per wheel",
                       read_only=True))
-    values = {k.split(".", 1)[1]: v for k, v in declare(node, specs).items()}
+    values = {k.split(".", 1)[1]: v for k, v in declare(node, specs, errors).items()}
     for key in ("encoder_messages", "command_messages"):
         values[key] = tuple(values[key])
         if len(values[key]) != n_wheels:
-            raise ParameterError(f"parameter can_map.{key}: {len(values[key])} names "
-                                 f"for {n_wheels} wheels")
+            line = f"parameter can_map.{key}: {len(values[key])} names for {n_wheels} wheels"
+            if errors is None:
+                raise ParameterError(line)
+            errors[f"can_map.{key}"] = line
     return CanMapConfig(**values)

@@ -3,7 +3,11 @@
 The process installs its own SIGINT/SIGTERM handlers instead of rclpy's: rclpy's would shut
 the context down first, and the controller must still publish its neutral command (and the
 bridge send its neutral frames) after the signal. ``destroy_node`` of each node does that.
-A bad parameter stops the process at start with one line naming it and exit code 2.
+can_bridge and controller are managed (lifecycle) nodes: the process waits with the node
+unconfigured for ``ros2 lifecycle set``, unless its ``autostart`` parameter is true; then the
+node is configured and activated here. A failing transition is logged by the node (one line)
+and the process keeps running, unconfigured. A node that cannot even be built (plant_sim's bad
+parameter) stops the process at start with one line naming it and exit code 2.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from hydrodrive_ros.nodes.managed import bring_up
 from hydrodrive_ros.parameters import ParameterError
 
 SPIN_PERIOD_S = 0.05  # how often the spin loop looks at the stop flag
@@ -43,6 +48,8 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
         except (ParameterError, ParameterException) as exc:
             print(f"{name}: error: {exc}", file=sys.stderr)
             return 2
+        if getattr(node, "autostart", False):
+            bring_up(node)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         try:

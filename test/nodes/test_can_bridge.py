@@ -1,7 +1,9 @@
 """can_bridge in-process on python-can virtual buses: frames -> topics, commands -> frames,
-neutral on command timeout and on shutdown, own frames ignored, reconnect after bus errors."""
+neutral on command timeout and on shutdown, own frames ignored, reconnect after bus errors, and
+every lifecycle transition (unconfigured / inactive / active, deactivate, cleanup, error)."""
 
 import itertools
+import re
 import math
 import os
 import signal
@@ -21,8 +23,8 @@ from sensor_msgs.msg import JointState
 
 from hydrodrive_ros.can.can_map import CommandFrame
 from hydrodrive_ros.nodes import topics
-from hydrodrive_ros.nodes.can_bridge import CanBridgeNode
-from hydrodrive_ros.parameters import ParameterError
+from hydrodrive_ros.nodes.can_bridge import CHECK_PERIOD, CanBridgeNode
+from hydrodrive_ros.nodes.managed import FAILURE, SUCCESS, bring_up, state_of
 
 DOMAIN = 60
 ROOT = Path(__file__).resolve().parents[2]
@@ -33,11 +35,13 @@ PULSE = 4.7 / 2500
 class Rig:
     """A bridge on its own virtual channel, a test bus on the same channel, a probe node."""
 
-    def __init__(self, ctx, overrides=(), **node_kwargs):
+    def __init__(self, ctx, overrides=(), activate=True, **node_kwargs):
         self.channel = f"bridge-{uuid.uuid4().hex[:8]}"
         params = [Parameter("interface", value="virtual"), Parameter("channel", value=self.channel), *overrides]
         self.bus = can.Bus(interface="virtual", channel=self.channel, receive_own_messages=False)
         self.node = CanBridgeNode(context=ctx, parameter_overrides=params, **node_kwargs)
+        if activate:
+            assert bring_up(self.node)
         self.probe = rclpy.create_node(f"probe_{uuid.uuid4().hex[:6]}", context=ctx)
         self.speed, self.engine, self.health = [], [], []
         self.probe.create_subscription(JointState, topics.MEASURED_SPEED, self.speed.append, topics.MEASUREMENTS_QOS)
@@ -66,6 +70,12 @@ class Rig:
     def drain(self):
         while (msg := self.bus.recv(0.0)) is not None:
             self.frames.append(msg)
+
+    def publish(self, effort, names=WHEELS, stamp=None):
+        """A pump command stamped with the bridge's clock (as the controller stamps its tick)."""
+        msg = JointState(name=list(names), effort=list(effort))
+        msg.header.stamp = (stamp or self.node.get_clock().now()).to_msg()
+        self.command.publish(msg)
 
     def close(self):
         self.node.destroy_node()
@@ -123,27 +133,37 @@ def test_engine_error_and_not_available_publish_nan(rig, cmap, status):
     assert inputs.level == inputs.ERROR and f"engine speed {status}" in inputs.message
 
 
-def test_bad_frames_dropped_and_counted_unknown_ignored(rig, cmap):
-    good = cmap.encode_encoder(0, 10, 20, 1)
-    bad_crc = cmap.encode_encoder(0, 11, 40, 2)
-    bad_crc.data[7] ^= 0xFF
-    short = can.Message(arbitration_id=good.arbitration_id, is_extended_id=True, data=bytes(good.data[:7]))
-    rig.bus.send(cmap.encode_encoder(0, 0, 0, 0))
-    for msg in (bad_crc, short, can.Message(arbitration_id=0x123, data=b"\x01\x02", is_extended_id=False),
-                cmap.encode_command(0, 255, 0, 0)):  # somebody else's command frame: ignored
-        rig.bus.send(msg)
-    rig.bus.send(good)
-    assert rig.spin_until(lambda: rig.node.stats.snapshot()["rx_frames"] >= 6)
-    rig.spin(0.05)
-    snap = rig.node.stats.snapshot()
-    assert (snap["dropped_checksum"], snap["dropped_length"], snap["unknown_ids"], snap["own_ids"]) == (1, 1, 1, 1)
-    assert snap["decoded"] == 2
-    assert rig.speed[-1].velocity[0] == pytest.approx(10 * PULSE / 0.02)  # good frame only, the bad never decoded
+@pytest.mark.parametrize("filters", [False, True])
+def test_bad_frames_dropped_and_counted_unknown_ignored(ctx, cmap, filters):
+    """Without filters an unknown id is received and counted; with the CAN map's filters it never arrives."""
+    rig = Rig(ctx, overrides=[Parameter("can_filters", value=filters)])
+    try:
+        good = cmap.encode_encoder(0, 10, 20, 1)
+        bad_crc = cmap.encode_encoder(0, 11, 40, 2)
+        bad_crc.data[7] ^= 0xFF
+        short = can.Message(arbitration_id=good.arbitration_id, is_extended_id=True, data=bytes(good.data[:7]))
+        rig.bus.send(cmap.encode_encoder(0, 0, 0, 0))
+        for msg in (bad_crc, short, can.Message(arbitration_id=0x123, data=b"\x01\x02", is_extended_id=False),
+                    can.Message(arbitration_id=0x18FEF100, data=bytes(8), is_extended_id=True),  # J1939 CCVS
+                    cmap.encode_command(0, 255, 0, 0)):  # somebody else's command frame: ignored
+            rig.bus.send(msg)
+        rig.bus.send(good)
+        expected_rx = 5 if filters else 7
+        assert rig.spin_until(lambda: rig.node.stats.snapshot()["rx_frames"] >= expected_rx)
+        rig.spin(0.05)
+        snap = rig.node.stats.snapshot()
+        assert snap["rx_frames"] == expected_rx
+        assert (snap["dropped_checksum"], snap["dropped_length"], snap["unknown_ids"], snap["own_ids"]) == (
+            1, 1, 0 if filters else 2, 1)
+        assert snap["decoded"] == 2
+        assert rig.speed[-1].velocity[0] == pytest.approx(10 * PULSE / 0.02)  # good frame only, the bad never decoded
+    finally:
+        rig.close()
 
 
 def test_commands_to_frames_with_alive_counter_and_checksum(rig, cmap):
     for k in range(5):
-        rig.command.publish(JointState(name=WHEELS, effort=[1.0, -1.0, 0.5, -0.25 * k]))
+        rig.publish([1.0, -1.0, 0.5, -0.25 * k])
         assert rig.spin_until(lambda k=k: sum(c.index == 0 and c.duty_a == 255 for c in commands(cmap, rig.frames))
                               == k + 1)
     rig.spin(0.05)
@@ -158,25 +178,48 @@ def test_commands_to_frames_with_alive_counter_and_checksum(rig, cmap):
 
 
 def test_commands_by_index_and_rejected_inputs(rig, cmap):
-    rig.command.publish(JointState(effort=[0.2, 0.2, 0.2, 0.2]))  # no names: by index
-    rig.command.publish(JointState(name=["wheel_1"], effort=[0.5]))  # missing wheels: rejected
+    rig.publish([0.2, 0.2, 0.2, 0.2], names=[])  # no names: by index
+    rig.publish([0.5], names=["wheel_1"])  # missing wheels: rejected
     assert rig.spin_until(lambda: rig.node.stats.snapshot()["rejected_inputs"] == 1)
     assert rig.spin_until(lambda: any(c.duty_a == 51 for c in commands(cmap, rig.frames)))
 
 
-def test_neutral_on_command_timeout_never_repeats_a_command(rig, cmap):
-    rig.command.publish(JointState(name=WHEELS, effort=[0.6] * 4))
-    assert rig.spin_until(lambda: any(c.duty_a for c in commands(cmap, rig.frames)))
-    t_cmd = time.monotonic()
-    assert rig.spin_until(lambda: commands(cmap, rig.frames)[-1].duty_a == 0 and any(
-        c.duty_a for c in commands(cmap, rig.frames)), timeout=2.0)
-    elapsed = time.monotonic() - t_cmd
-    assert 0.25 < elapsed < 0.3 + 0.2, f"neutral after {elapsed:.3f} s"  # timeout + timer tick + CI load
-    rig.spin(0.4)
-    cmds = commands(cmap, rig.frames)
-    assert sum(1 for c in cmds if c.duty_a == 153) == 4  # the command went out once per pump, never again
-    assert all(c.duty_a == 0 and c.duty_b == 0 for c in cmds[-8:])  # neutral keeps coming, fresh counters
-    assert "stale" in {kv.key: kv.value for kv in rig.node.health()[1].values}["command"]
+def test_neutral_on_command_timeout_never_repeats_a_command(ctx, cmap):
+    """On the ROS clock (sim time stepped by the test): neutral after command_timeout + at most one
+    check period, never before, whatever the load of the machine running the test."""
+    r = Rig(ctx, overrides=[Parameter("use_sim_time", value=True)], activate=False)
+    clock = r.probe.create_publisher(Clock, "/clock", 10)
+    try:
+        assert r.spin_until(lambda: r.node.count_subscribers("/clock"))
+        t = [100.0]
+
+        def step(dt=0.005):
+            t[0] += dt
+            clock.publish(Clock(clock=rclpy.time.Time(seconds=t[0]).to_msg()))
+            assert r.spin_until(lambda: abs(r.node.get_clock().now().nanoseconds * 1e-9 - t[0]) < 1e-6)
+            r.spin(0.002)  # the timers due at this time
+
+        step()
+        assert bring_up(r.node)
+        assert r.spin_until(lambda: r.probe.count_subscribers(topics.PUMP_COMMAND))
+        sent_at = t[0]
+        r.publish([0.6] * 4)
+        assert r.spin_until(lambda: any(c.duty_a == 153 for c in commands(cmap, r.frames)))
+        neutral_at = None
+        while t[0] < sent_at + 0.8:
+            n_before = len(commands(cmap, r.frames))
+            step()
+            new = commands(cmap, r.frames)[n_before:]
+            if neutral_at is None and new and all(c.duty_a == c.duty_b == 0 for c in new):
+                neutral_at = t[0]
+        elapsed = neutral_at - sent_at
+        assert 0.3 < elapsed <= 0.3 + CHECK_PERIOD + 0.005 + 1e-9, f"neutral {elapsed:.3f} s (ROS time) after"
+        cmds = commands(cmap, r.frames)
+        assert sum(1 for c in cmds if c.duty_a == 153) == 4  # the command went out once per pump, never again
+        assert all(c.duty_a == 0 and c.duty_b == 0 for c in cmds[-8:])  # neutral keeps coming, fresh counters
+        assert "stale" in {kv.key: kv.value for kv in r.node.health()[1].values}["command"]
+    finally:
+        r.close()
 
 
 def test_old_command_is_never_sent(rig, cmap):
@@ -186,16 +229,19 @@ def test_old_command_is_never_sent(rig, cmap):
     old.header.stamp = (now - rclpy.duration.Duration(seconds=1.0)).to_msg()
     fresh = JointState(name=WHEELS, effort=[0.2] * 4)
     fresh.header.stamp = now.to_msg()
+    unstamped = JointState(name=WHEELS, effort=[0.8] * 4)  # stamp 0: age unknown
     rig.command.publish(old)
+    rig.command.publish(unstamped)
     rig.command.publish(fresh)
     assert rig.spin_until(lambda: any(c.duty_a == 51 for c in commands(cmap, rig.frames)))
-    assert not any(c.duty_a == 153 for c in commands(cmap, rig.frames))
+    assert not any(c.duty_a in (153, 204) for c in commands(cmap, rig.frames))
     assert rig.node.stats.snapshot()["stale_commands"] == 1
+    assert rig.node.stats.snapshot()["unstamped_commands"] == 1
 
 
 def test_neutral_frames_on_shutdown(ctx, cmap):
     r = Rig(ctx)
-    r.command.publish(JointState(name=WHEELS, effort=[-0.9] * 4))
+    r.publish([-0.9] * 4)
     assert r.spin_until(lambda: any(c.duty_b for c in commands(cmap, r.frames)))
     r.node.close()
     r.drain()
@@ -280,11 +326,21 @@ def test_sim_time_stamps_from_the_node_clock(ctx, cmap):
         r.close()
 
 
-def test_bad_parameter_stops_the_node_naming_the_range(ctx):
-    with pytest.raises(ParameterError, match=r"command_timeout.*\[0.02, 5\]"):
-        CanBridgeNode(context=ctx, parameter_overrides=[Parameter("command_timeout", value=9.0)])
-    with pytest.raises(ParameterError, match="interface.*one of"):
-        CanBridgeNode(context=ctx, parameter_overrides=[Parameter("interface", value="nope")])
+@pytest.mark.parametrize(("override", "reason"), [
+    (Parameter("command_timeout", value=9.0), r"command_timeout.*\[0.02, 5\]"),
+    (Parameter("interface", value="nope"), "interface.*one of"),
+    (Parameter("engine_source_address", value="0x1FF"), "engine_source_address"),
+    (Parameter("channel", value="hd-absent0"), "channel hd-absent0: CAN bus not available"),  # socketcan
+])
+def test_failing_configure_stays_unconfigured_naming_the_reason(ctx, override, reason):
+    node = CanBridgeNode(context=ctx, parameter_overrides=[override])
+    try:
+        assert node.trigger_configure() == FAILURE
+        assert state_of(node) == "unconfigured" and node.connection is None
+        assert re.search(reason, node.configure_error), node.configure_error
+        assert "\n" not in node.configure_error
+    finally:
+        node.destroy_node()
 
 
 def test_run_time_parameter_change_is_validated(rig):
@@ -299,12 +355,25 @@ def _env():
     return env
 
 
-def test_main_bad_value_one_line_no_traceback():
-    proc = subprocess.run([sys.executable, "-m", "hydrodrive_ros.nodes.can_bridge", "--ros-args", "-p",
-                           "command_timeout:=9.0"], capture_output=True, text=True, timeout=30, env=_env())
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "command_timeout" in lines[0] and "[0.02, 5]" in lines[0], proc.stderr
+def test_main_bad_value_fails_configure_in_one_line_and_keeps_running():
+    proc = subprocess.Popen([sys.executable, "-m", "hydrodrive_ros.nodes.can_bridge", "--ros-args", "-p",
+                             "command_timeout:=9.0", "-p", "autostart:=true"], stderr=subprocess.PIPE, text=True,
+                            env=_env())
+    try:
+        lines = []
+        end = time.monotonic() + 30
+        while time.monotonic() < end and not any("configure failed" in line for line in lines):
+            lines.append(proc.stderr.readline())
+        time.sleep(1.0)
+        assert proc.poll() is None, "the process must keep running, unconfigured"
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=15) == 0
+        lines += proc.stderr.read().splitlines()
+    finally:
+        proc.kill()
+    errors = [line for line in lines if "ERROR" in line]
+    assert len(errors) == 1 and "command_timeout" in errors[0] and "[0.02, 5]" in errors[0], lines
+    assert not any("Traceback" in line for line in lines)
 
 
 WRAPPER = """
@@ -315,7 +384,7 @@ listener = can.Bus(interface="virtual", channel="sig", receive_own_messages=Fals
 writer = CandumpWriter(sys.argv[1])
 ready = lambda msg: open(sys.argv[1] + ".ready", "a").close()
 notifier = can.Notifier(listener, [writer, ready])
-code = can_bridge.main(["--ros-args", "-p", "interface:=virtual", "-p", "channel:=sig"])
+code = can_bridge.main(["--ros-args", "-p", "interface:=virtual", "-p", "channel:=sig", "-p", "autostart:=true"])
 notifier.stop(); writer.stop()
 sys.exit(code)
 """
@@ -338,3 +407,95 @@ def test_main_signal_sends_neutral_and_exits_0(tmp_path, cmap, sig):
     cmds = commands(cmap, list(read(log)))
     assert len(cmds) >= 4 and all(c.duty_a == c.duty_b == 0 for c in cmds[-4:])
     assert "Traceback" not in proc.stderr.read()
+
+
+# -- lifecycle --------------------------------------------------------------------------------------------
+
+
+def neutral(frames):
+    return all(c.duty_a == c.duty_b == 0 for c in frames)
+
+
+def test_unconfigured_bridge_is_silent_and_closed(ctx, cmap):
+    r = Rig(ctx, activate=False)
+    try:
+        assert state_of(r.node) == "unconfigured" and r.node.connection is None
+        r.spin(0.3)
+        assert r.frames == [] and r.node.count_subscribers(topics.PUMP_COMMAND) == 0
+    finally:
+        r.close()
+
+
+def test_every_transition(ctx, cmap):
+    r = Rig(ctx, activate=False)
+    try:
+        assert r.node.trigger_configure() == SUCCESS and state_of(r.node) == "inactive"
+        assert r.spin_until(lambda: r.probe.count_subscribers(topics.PUMP_COMMAND) and len(r.frames) >= 8)
+        assert neutral(commands(cmap, r.frames))  # inactive: neutral keep-alive only
+        # inactive: commands refused, decoding live
+        r.publish([0.6] * 4)
+        for k in range(3):
+            send_encoders(r, cmap, k)
+        assert r.spin_until(lambda: r.node.stats.snapshot()["inactive_commands"] == 1 and r.speed)
+        r.spin(0.15)
+        assert neutral(commands(cmap, r.frames))
+        # activate: commands flow
+        assert r.node.trigger_activate() == SUCCESS and state_of(r.node) == "active"
+        r.publish([0.6] * 4)
+        assert r.spin_until(lambda: any(c.duty_a == 153 for c in commands(cmap, r.frames)))
+        # deactivate: neutral at once (before any timer could have run), then neutral only
+        n = len(commands(cmap, r.frames))
+        assert r.node.trigger_deactivate() == SUCCESS and state_of(r.node) == "inactive"
+        r.drain()
+        first = commands(cmap, r.frames)[n:n + 4]
+        assert len(first) == 4 and neutral(first) and sorted(c.index for c in first) == [0, 1, 2, 3]
+        r.publish([0.6] * 4)
+        r.spin(0.2)
+        assert neutral(commands(cmap, r.frames)[n:])
+        # re-activation after deactivate: neutral until a new command, then it flows
+        assert r.node.trigger_activate() == SUCCESS
+        r.spin(0.15)
+        assert neutral(commands(cmap, r.frames)[n:])
+        r.publish([-0.2] * 4)
+        assert r.spin_until(lambda: any(c.duty_b == 51 for c in commands(cmap, r.frames)))
+        # cleanup: neutral frames, bus closed, silence
+        assert r.node.trigger_deactivate() == SUCCESS
+        assert r.node.trigger_cleanup() == SUCCESS and state_of(r.node) == "unconfigured"
+        r.drain()
+        assert neutral(commands(cmap, r.frames)[-4:]) and r.node.connection is None
+        count = len(r.frames)
+        r.spin(0.2)
+        assert len(r.frames) == count
+        # configure again, then shutdown from inactive
+        assert r.node.trigger_configure() == SUCCESS
+        assert r.node.trigger_shutdown() == SUCCESS and state_of(r.node) == "finalized"
+        r.drain()
+        assert neutral(commands(cmap, r.frames)[-4:])
+    finally:
+        r.close()
+
+
+def test_error_in_a_transition_goes_to_neutral_and_unconfigured(ctx, cmap, monkeypatch):
+    r = Rig(ctx)
+    try:
+        r.publish([0.6] * 4)
+        assert r.spin_until(lambda: any(c.duty_a == 153 for c in commands(cmap, r.frames)))
+        n = len(r.frames)
+
+        original, calls = r.node.send_neutral, []
+
+        def fails_once():
+            calls.append(1)
+            if len(calls) == 1:
+                raise RuntimeError("injected failure")
+            original()
+
+        monkeypatch.setattr(r.node, "send_neutral", fails_once)  # deactivate fails half way: on_error
+        r.node.trigger_deactivate()
+        assert len(calls) == 2
+        r.drain()
+        assert state_of(r.node) == "unconfigured" and r.node.connection is None
+        after = commands(cmap, r.frames[n:])
+        assert len(after) >= 4 and neutral(after[-4:])  # on_error sent neutral on the way out
+    finally:
+        r.close()

@@ -1,0 +1,260 @@
+"""BridgeLoop without ROS: which pump commands go out, when neutral is due, what frames decode to,
+J1939 addressing (PGN match with the priority ignored, engine source address) on golden frames."""
+
+from __future__ import annotations
+
+import can
+import pytest
+
+from hydrodrive_ros.can import j1939
+from hydrodrive_ros.can.can_map import CanMap
+from hydrodrive_ros.can.pulse_counter import PulseCounter
+from hydrodrive_ros.loop.bridge_loop import NS, BridgeLoop, BridgeParams, BusState
+from hydrodrive_ros.parameters import ParameterError
+
+WHEELS = ["wheel_1", "wheel_2", "wheel_3", "wheel_4"]
+PULSE = 4.7 / 2500
+T0 = 1000 * NS  # node clock at the start of each case, ns
+
+# Golden EEC1 frames, bytes written out: engine speed 1500 rpm = raw 12000 = 0x2EE0 (SPN 190, bytes 4-5,
+# little endian, 0.125 rpm/bit); every other signal "not available" (0xFF). The same payload at
+# priority 3 (the DBC's 0x0CF00400) and 6, and from source addresses 0x00 and 0x05.
+EEC1_1500 = bytes([0xFF, 0xFF, 0xFF, 0xE0, 0x2E, 0xFF, 0xFF, 0xFF])
+EEC1_P3_SA00 = 0x0CF00400
+EEC1_P6_SA00 = 0x18F00400
+EEC1_P3_SA05 = 0x0CF00405
+EEC1_P6_SA05 = 0x18F00405
+
+
+def crc8_j1850_bitwise(data: bytes) -> int:
+    """CRC-8/SAE-J1850 computed bit by bit (independent of the table in can_map)."""
+    crc = 0xFF
+    for byte in data:
+        crc ^= byte
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+    return crc ^ 0xFF
+
+
+def make_loop(**params) -> BridgeLoop:
+    counters = [PulseCounter(PULSE, 0.1) for _ in WHEELS]
+    return BridgeLoop(CanMap(), WHEELS, counters, BridgeParams(**params))
+
+
+def frame(frame_id: int, data: bytes, t: float = 0.0) -> can.Message:
+    return can.Message(arbitration_id=frame_id, data=data, is_extended_id=True, timestamp=t)
+
+
+# -- commands -----------------------------------------------------------------------------------------
+
+
+def test_inactive_loop_refuses_every_command():
+    loop = make_loop()
+    verdict = loop.command(WHEELS, [0.5] * 4, T0, T0)
+    assert verdict.u is None and verdict.reason == "inactive"
+    assert loop.stats.counts["inactive_commands"] == 1 and loop.commands_sent == 0
+
+
+def test_fresh_command_accepted_in_wheel_order():
+    loop = make_loop()
+    loop.set_active(True)
+    verdict = loop.command(list(reversed(WHEELS)), [0.4, 0.3, 0.2, 0.1], T0 - NS // 100, T0)
+    assert verdict.u.tolist() == [0.1, 0.2, 0.3, 0.4]
+    by_index = loop.command([], [0.1, 0.2, 0.3, 0.4], T0, T0)
+    assert by_index.u.tolist() == [0.1, 0.2, 0.3, 0.4]
+
+
+@pytest.mark.parametrize(("names", "efforts"), [(["wheel_1"], [0.5]), (WHEELS, [0.5] * 3), ([], [0.1] * 3),
+                                                 (["wheel_1", "wheel_2", "wheel_3", "x"], [0.1] * 4)])
+def test_malformed_command_refused(names, efforts):
+    loop = make_loop()
+    loop.set_active(True)
+    verdict = loop.command(names, efforts, T0, T0)
+    assert verdict.u is None and verdict.reason == "malformed"
+    assert loop.stats.counts["rejected_inputs"] == 1
+
+
+def test_unstamped_command_is_never_sent():
+    """Stamp 0: the age is unknown; it may be a command queued while the bridge was stopped."""
+    loop = make_loop()
+    loop.set_active(True)
+    verdict = loop.command(WHEELS, [0.6] * 4, 0, T0)
+    assert verdict.u is None and verdict.reason == "unstamped"
+    assert loop.stats.counts["unstamped_commands"] == 1
+    assert loop.command_stale(T0)  # nothing accepted: neutral continues
+
+
+def test_future_stamp_beyond_tolerance_refused_within_tolerance_accepted():
+    loop = make_loop(future_tolerance=0.1)
+    loop.set_active(True)
+    ahead = loop.command(WHEELS, [0.6] * 4, T0 + int(0.5 * NS), T0)
+    assert ahead.u is None and ahead.reason == "future" and "0.500 s ahead" in ahead.detail
+    slightly = loop.command(WHEELS, [0.6] * 4, T0 + int(0.05 * NS), T0)  # /clock delivered a little later
+    assert slightly.u is not None
+    assert loop.stats.counts["future_commands"] == 1
+
+
+def test_far_future_stamp_cannot_keep_a_command_alive():
+    """A command stamped in the future must not count as fresh for longer than command_timeout."""
+    loop = make_loop(future_tolerance=0.1, command_timeout=0.3)
+    loop.set_active(True)
+    loop.command(WHEELS, [0.6] * 4, T0 + int(0.09 * NS), T0)
+    assert not loop.command_stale(T0 + int(0.3 * NS))
+    assert loop.command_stale(T0 + int(0.31 * NS))  # from its arrival, not from its stamp
+
+
+def test_stale_command_refused():
+    loop = make_loop(command_timeout=0.3)
+    loop.set_active(True)
+    verdict = loop.command(WHEELS, [0.6] * 4, T0 - int(0.31 * NS), T0)
+    assert verdict.u is None and verdict.reason == "stale"
+    assert loop.command(WHEELS, [0.6] * 4, T0 - int(0.29 * NS), T0).u is not None
+
+
+def test_neutral_due_while_inactive_every_neutral_period():
+    loop = make_loop(neutral_period=0.1)
+    due = [t for t in range(0, 1000, 20) if loop.neutral_due(T0 + t * NS // 1000)]
+    assert due == [0, 100, 200, 300, 400, 500, 600, 700, 800, 900]
+
+
+def test_neutral_after_command_timeout_never_before():
+    loop = make_loop(command_timeout=0.3, neutral_period=0.1)
+    loop.set_active(True)
+    loop.command(WHEELS, [0.6] * 4, T0, T0)
+    ms = [t for t in range(0, 600, 10) if loop.neutral_due(T0 + t * NS // 1000)]
+    assert ms[0] == 310 and ms == [310, 410, 510]
+
+
+def test_deactivate_and_reactivate_start_from_neutral():
+    loop = make_loop()
+    loop.set_active(True)
+    loop.command(WHEELS, [0.6] * 4, T0, T0)
+    assert not loop.command_stale(T0)
+    loop.set_active(False)
+    assert loop.command_stale(T0) and loop.neutral_due(T0)
+    loop.set_active(True)
+    assert loop.command_stale(T0)  # the old command does not come back with the activation
+
+
+# -- receive path, J1939 addressing -------------------------------------------------------------------
+
+
+def test_golden_eec1_matches_the_encoder():
+    cmap = CanMap()
+    assert bytes(cmap.encode_engine_speed(1500.0).data) == EEC1_1500
+    assert cmap.encode_engine_speed(1500.0).arbitration_id == EEC1_P3_SA00
+    assert cmap.encode_engine_speed(1500.0, priority=6, source_address=5).arbitration_id == EEC1_P6_SA05
+
+
+@pytest.mark.parametrize("frame_id", [EEC1_P3_SA00, EEC1_P6_SA00])
+def test_eec1_at_any_priority_gives_the_same_engine_speed(frame_id):
+    loop = make_loop()
+    got = loop.receive([frame(frame_id, EEC1_1500)], T0)
+    assert got.engine.rpm == 1500.0 and got.engine.source_address == 0x00
+    assert loop.last_engine_ns == T0
+
+
+@pytest.mark.parametrize("frame_id", [EEC1_P3_SA05, EEC1_P6_SA05])
+def test_eec1_from_another_source_address_ignored_and_reported_once(frame_id):
+    loop = make_loop(engine_source_address=0x00)
+    for k in range(3):
+        got = loop.receive([frame(frame_id, EEC1_1500)], T0 + k)
+        assert got.engine is None
+    assert loop.take_new_engine_sources() == [0x05]
+    assert loop.take_new_engine_sources() == []  # once
+    assert loop.stats.counts["foreign_engine_frames"] == 3 and loop.last_engine_ns is None
+    inputs = loop.statuses(T0, BusState(True), "b: ", "virtual:x")[1]
+    assert inputs.level == 2 and "EEC1 from source address 0x05 ignored" in inputs.message
+    assert inputs.values["engine.ignored_sources"] == "0x05"
+
+
+def test_engine_source_address_selects_the_controller():
+    loop = make_loop(engine_source_address=0x05)
+    assert loop.receive([frame(EEC1_P6_SA05, EEC1_1500)], T0).engine.rpm == 1500.0
+    assert loop.receive([frame(EEC1_P3_SA00, EEC1_1500)], T0).engine is None
+
+
+def test_engine_source_address_any_accepts_both():
+    loop = make_loop(engine_source_address=None)
+    speeds = [loop.receive([frame(fid, EEC1_1500)], T0).engine for fid in (EEC1_P3_SA00, EEC1_P6_SA05)]
+    assert [(e.rpm, e.source_address) for e in speeds] == [(1500.0, 0x00), (1500.0, 0x05)]
+    assert not loop.foreign_engine_sources
+
+
+def test_encoder_frame_at_another_priority_decodes_another_source_does_not():
+    # Wheel 1 encoder, proprietary B PGN 0xFF10 from SA 0x20, sent at priority 3 instead of 6:
+    # count 1234, sample time 500 ms, alive 3; CRC-8 over bytes 0-6 and the id 0x0CFF1020 (LE).
+    payload = bytes([0xD2, 0x04, 0xF4, 0x01, 0xFF, 0xFF, 0xF3])
+    crc = crc8_j1850_bitwise(payload + (0x0CFF1020).to_bytes(4, "little"))
+    assert crc == 0x3A
+    cmap = CanMap()
+    decoded = cmap.decode(0x0CFF1020, payload + bytes([crc]))
+    assert (decoded.index, decoded.count, decoded.sample_time_ms, decoded.alive) == (0, 1234, 500, 3)
+    other_sa = 0x0CFF1021  # same PGN, source address 0x21: not the pump ECU
+    assert cmap.decode(other_sa, payload + bytes([crc8_j1850_bitwise(payload + other_sa.to_bytes(4, "little"))])) \
+        is None
+
+
+def test_encoder_frames_to_speed_and_staleness():
+    loop = make_loop(stale_timeout=0.3)
+    cmap = loop.can_map
+    for k in range(3):
+        got = loop.receive([cmap.encode_encoder(i, 100 + 10 * k * (i + 1), 20 * k, k) for i in range(4)],
+                           T0 + k * NS // 50)
+    assert got.speeds[0] == pytest.approx(10 * PULSE / 0.02)
+    assert got.speeds[3] == pytest.approx(40 * PULSE / 0.02)
+    loop.receive([cmap.encode_engine_speed(745.0)], T0)
+    fresh = loop.statuses(T0 + NS // 10, BusState(True), "b: ", "hw")[1]
+    assert fresh.level == 0, fresh.message
+    stale = loop.statuses(T0 + NS, BusState(True), "b: ", "hw")[1]
+    assert stale.level == 2 and "wheel_1 stale" in stale.message and "engine speed stale" in stale.message
+
+
+def test_bad_frames_counted_never_decoded():
+    loop = make_loop()
+    cmap = loop.can_map
+    bad = cmap.encode_encoder(0, 11, 40, 2)
+    bad.data[7] ^= 0xFF
+    short = frame(bad.arbitration_id, bytes(bad.data[:7]))
+    got = loop.receive([bad, short, frame(0x18FEF100, bytes(8)), cmap.encode_command(0, 255, 0, 0)], T0)
+    assert not got.speeds and got.engine is None
+    c = loop.stats.counts
+    assert (c["dropped_checksum"], c["dropped_length"], c["unknown_ids"], c["own_ids"]) == (1, 1, 1, 1)
+
+
+def test_bus_status_reports_down_link():
+    loop = make_loop()
+    bus = loop.statuses(T0, BusState(False, "recv: Network is down", 1), "b: ", "hw")[0]
+    assert bus.level == 2 and bus.message.startswith("down (recv: Network is down)")
+    assert bus.values["outages"] == "1"
+
+
+def test_can_filters_pass_the_map_and_nothing_else():
+    """python-can's own filter rule (id & mask == can_id & mask) over the map's filters."""
+    cmap = CanMap()
+    filters = cmap.can_filters()
+
+    def passes(frame_id: int) -> bool:
+        return any(frame_id & f["can_mask"] == f["can_id"] & f["can_mask"] for f in filters)
+
+    for frame_id in cmap.frame_ids:
+        assert passes(frame_id)
+        assert passes(j1939.make_id(7, j1939.pgn(frame_id), j1939.source_address(frame_id)))  # any priority
+    assert passes(EEC1_P6_SA05)  # any engine source, so that it can be reported
+    unrelated = [0x18FEF100, 0x0CF00300, 0x18FEEE00, 0x18FF1021, 0x0CFF2028, 0x123]
+    assert not any(passes(fid) for fid in unrelated)
+
+
+def test_source_address_parameter():
+    assert j1939.parse_source_address("0x00") == 0 and j1939.parse_source_address("17") == 17
+    assert j1939.parse_source_address("ANY") is None
+    for bad in ("0xFE", "-1", "engine"):
+        with pytest.raises(ParameterError, match="engine_source_address"):
+            j1939.parse_source_address(bad)
+
+
+def test_pgn_of_pdu1_drops_the_destination():
+    tsc1 = j1939.make_id(3, 0x0000, 0x27, destination=0x00)  # TSC1 (PDU1) to the engine
+    assert j1939.pgn(tsc1) == 0 and j1939.pgn(tsc1 | 0x0500) == 0
+    assert j1939.pgn(EEC1_P6_SA05) == 61444 and j1939.priority(EEC1_P6_SA05) == 6
+
