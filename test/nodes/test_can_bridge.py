@@ -3,9 +3,9 @@ neutral on command timeout and on shutdown, own frames ignored, reconnect after 
 every lifecycle transition (unconfigured / inactive / active, deactivate, cleanup, error)."""
 
 import itertools
-import re
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
