@@ -28,7 +28,7 @@ from std_msgs.msg import Float64
 
 from hydrodrive_ros.nodes import topics
 from hydrodrive_ros.nodes.controller import ControllerNode
-from hydrodrive_ros.parameters import ParameterError
+from hydrodrive_ros.nodes.managed import FAILURE, SUCCESS, bring_up, state_of
 
 ROOT = Path(__file__).resolve().parents[2]
 WHEELS = ["wheel_1", "wheel_2", "wheel_3", "wheel_4"]
@@ -47,6 +47,13 @@ def context():
     rclpy.init(context=ctx, domain_id=71, signal_handler_options=SignalHandlerOptions.NO)
     yield ctx
     rclpy.try_shutdown(context=ctx)
+
+
+def active_controller(context, **kwargs) -> ControllerNode:
+    """A controller driven to active, as a user does with ros2 lifecycle set configure / activate."""
+    node = ControllerNode(context=context, **kwargs)
+    assert bring_up(node), node.configure_error
+    return node
 
 
 def values(status) -> dict[str, str]:
@@ -136,7 +143,7 @@ class Rig:
 
 @pytest.fixture
 def rig(context):
-    controller = ControllerNode(context=context)
+    controller = active_controller(context)
     r = Rig(context, controller)
     yield r
     r.close()
@@ -170,10 +177,11 @@ def test_neutral_within_one_cycle_of_stale_data_then_soft_with_reset(rig):
     last = rig.last_speed_stamp
     n_diag = len(rig.diagnostics)
     rig.spin_until(lambda: rig.commands[-1][1] == [0.0] * 4, 2.0, "neutral command")
-    neutral_at = rig.commands[-1][0]
-    latency = neutral_at - last
-    assert 0.3 < latency <= 0.3 + 0.1 + 0.02, f"neutral {latency:.3f} s after the last encoder data"
-    assert rig.commands[-2][1] != [0.0] * 4, "not neutral before the data was 0.3 s old"
+    # On the ROS clock (tick stamps vs the data's stamp), no wall-clock slack: the last tick that
+    # drove saw data at most encoder_timeout (0.3 s) old, the very next tick is neutral.
+    (drive_at, drive), (neutral_at, _) = rig.commands[-2], rig.commands[-1]
+    assert drive != [0.0] * 4, "not neutral before the data was 0.3 s old"
+    assert drive_at - last <= 0.3 < neutral_at - last, (drive_at - last, neutral_at - last)
     rig.spin_until(lambda: any(s.level == ERROR for s in rig.diagnostic("encoder data", n_diag)), 1.0,
                    "/diagnostics ERROR for stale encoder data")
     assert rig.states[-1][1]["wheel_1"]["mode"] == "neutral"
@@ -269,7 +277,7 @@ def test_runtime_parameter_changes_validated_and_applied(rig):
 
 
 def test_neutral_published_on_shutdown(context):
-    controller = ControllerNode(context=context)
+    controller = active_controller(context)
     rig = Rig(context, controller)
     rig.setpoint = 1.0
     rig.spin_until(lambda: rig.commands and rig.commands[-1][1][0] != 0.0, 5.0, "driving")
@@ -283,19 +291,38 @@ def test_neutral_published_on_shutdown(context):
     rig.close()
 
 
-def test_bad_parameter_in_process_raises_parameter_error(context):
-    with pytest.raises(ParameterError, match=r"encoder_timeout: -1.0 is outside the allowed range \(0, 10\]"):
-        ControllerNode(context=context, parameter_overrides=[Parameter("encoder_timeout", value=-1.0)])
+def test_bad_parameter_fails_configure_and_stays_unconfigured(context):
+    node = ControllerNode(context=context, parameter_overrides=[Parameter("encoder_timeout", value=-1.0)])
+    try:
+        assert node.trigger_configure() == FAILURE and state_of(node) == "unconfigured"
+        assert node.configure_error == "encoder_timeout: -1.0 is outside the allowed range (0, 10]"
+        assert node.count_publishers(topics.PUMP_COMMAND) == 0
+        # fixed at run time (the rclpy way: validated on set, applied after), configure then succeeds
+        assert not node.set_parameters([Parameter("encoder_timeout", value=-2.0)])[0].successful
+        assert node.set_parameters([Parameter("encoder_timeout", value=0.3)])[0].successful
+        assert node.trigger_configure() == SUCCESS and state_of(node) == "inactive"
+    finally:
+        node.destroy_node()
+
+
+def test_missing_open_loop_file_fails_configure(context, tmp_path):
+    node = ControllerNode(context=context, parameter_overrides=[
+        Parameter("mode", value="open_loop"), Parameter("open_loop_file", value=str(tmp_path / "none.csv"))])
+    try:
+        assert node.trigger_configure() == FAILURE and state_of(node) == "unconfigured"
+        assert "none.csv" in node.configure_error
+    finally:
+        node.destroy_node()
 
 
 def test_integer_parameter_value_accepted_as_float(context):
-    node = ControllerNode(context=context, parameter_overrides=[Parameter("max_speed", value=3)])
+    node = active_controller(context, parameter_overrides=[Parameter("max_speed", value=3)])
     assert node.config.settings.guard.max_speed == 3.0
     node.destroy_node()
 
 
 def test_sim_time_ticks_on_clock(context):
-    controller = ControllerNode(context=context, parameter_overrides=[Parameter("use_sim_time", value=True)])
+    controller = active_controller(context, parameter_overrides=[Parameter("use_sim_time", value=True)])
     rig = Rig(context, controller, sim_time=True)
     rig.setpoint = 0.5
     end = time.monotonic() + 3.0
@@ -326,7 +353,7 @@ def open_loop_node(context, path, **extra):
     params = [Parameter("mode", value="open_loop"), Parameter("open_loop_file", value=str(path)),
               Parameter("open_loop_wheels", value=["wheel_2"])]
     params += [Parameter(k, value=v) for k, v in extra.items()]
-    return ControllerNode(context=context, parameter_overrides=params)
+    return active_controller(context, parameter_overrides=params)
 
 
 def test_open_loop_plays_experiment_and_reports_progress(context, tmp_path):
@@ -369,21 +396,38 @@ def run_controller(domain: int, *ros_args: str, **kwargs) -> subprocess.Popen:
                             text=True, **kwargs)
 
 
-def test_bad_parameter_on_command_line_one_line_and_exit_2():
-    proc = run_controller(72, "-p", "control.k_i_stiff:=-1")
-    out, err = proc.communicate(timeout=30)
-    assert proc.returncode == 2, (out, err)
-    assert err.strip() == "controller: error: control.k_i_stiff: -1 is outside the allowed range [0, 10]", err
-    assert "Traceback" not in err + out
+def _failed_configure_lines(proc: subprocess.Popen) -> list[str]:
+    """stderr of a node started with autostart and a bad value: it must log one ERROR and keep running."""
+    lines: list[str] = []
+    end = time.monotonic() + 30
+    while time.monotonic() < end and not any("configure failed" in line for line in lines):
+        line = proc.stderr.readline()
+        if not line and proc.poll() is not None:
+            break
+        lines.append(line)
+    time.sleep(1.0)
+    assert proc.poll() is None, f"the process must keep running, unconfigured: {lines}"
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=15)
+    assert proc.returncode == 0, err
+    lines += err.splitlines()
+    assert not any("Traceback" in line for line in lines + out.splitlines())
+    return [line.strip() for line in lines if "ERROR" in line]
+
+
+def test_bad_parameter_on_command_line_one_line_and_keeps_running():
+    proc = run_controller(72, "-p", "control.k_i_stiff:=-1", "-p", "autostart:=true")
+    errors = _failed_configure_lines(proc)
+    assert len(errors) == 1, errors
+    assert errors[0].endswith("configure failed: control.k_i_stiff: -1 is outside the allowed range [0, 10]")
 
 
 def test_bad_parameter_in_yaml_one_line(tmp_path):
     params = tmp_path / "bad.yaml"
-    params.write_text("controller:\n  ros__parameters:\n    max_accel: -2.0\n")
-    proc = run_controller(72, "--params-file", str(params))
-    out, err = proc.communicate(timeout=30)
-    assert proc.returncode == 2 and "Traceback" not in err
-    assert err.strip() == "controller: error: max_accel: -2.0 is outside the allowed range (0, 1000]", err
+    params.write_text("controller:\n  ros__parameters:\n    max_accel: -2.0\n    autostart: true\n")
+    errors = _failed_configure_lines(run_controller(72, "--params-file", str(params)))
+    assert len(errors) == 1 and errors[0].endswith("configure failed: max_accel: -2.0 is outside the allowed range "
+                                                   "(0, 1000]"), errors
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
@@ -392,7 +436,8 @@ def test_signal_publishes_neutral_and_exits_0(sig):
     rclpy.init(context=ctx, domain_id=73 if sig == signal.SIGTERM else 74,
                signal_handler_options=SignalHandlerOptions.NO)
     rig = Rig(ctx)
-    proc = run_controller(73 if sig == signal.SIGTERM else 74, "--params-file", str(ROOT / "config/hydrodrive.yaml"))
+    proc = run_controller(73 if sig == signal.SIGTERM else 74, "--params-file", str(ROOT / "config/hydrodrive.yaml"),
+                          "-p", "autostart:=true")
     try:
         rig.setpoint = 1.0
         rig.spin_until(lambda: rig.commands and rig.commands[-1][1][0] != 0.0, 20.0, "subprocess driving")
@@ -409,3 +454,96 @@ def test_signal_publishes_neutral_and_exits_0(sig):
             proc.kill()
         rig.close()
         rclpy.try_shutdown(context=ctx)
+
+
+# -- lifecycle --------------------------------------------------------------------------------------------
+
+
+def test_every_transition_neutral_on_deactivate_and_reactivation(context):
+    controller = ControllerNode(context=context)
+    rig = Rig(context, controller)
+    try:
+        rig.setpoint = 1.0
+        rig.spin_for(0.5)
+        assert state_of(controller) == "unconfigured" and not rig.commands
+        assert controller.count_publishers(topics.PUMP_COMMAND) == 0
+        # inactive: inputs received, no pump command, /diagnostics says inactive
+        assert controller.trigger_configure() == SUCCESS and state_of(controller) == "inactive"
+        rig.spin_until(lambda: any("inactive" in s.message for s in rig.diagnostic("modes")), 3.0, "inactive diag")
+        rig.spin_for(0.5)
+        assert not rig.commands, "an inactive controller publishes no pump command"
+        # active: commands at every tick, starting soft
+        assert controller.trigger_activate() == SUCCESS and state_of(controller) == "active"
+        rig.spin_until(lambda: rig.commands and rig.commands[-1][1][0] != 0.0, 5.0, "driving")
+        # deactivate: neutral published inside the transition (before the next tick), then silence
+        count = len(rig.commands)
+        t_deactivate = controller.get_clock().now().nanoseconds * 1e-9
+        last_tick = rig.commands[-1][0]
+        assert controller.trigger_deactivate() == SUCCESS and state_of(controller) == "inactive"
+        rig.spin_until(lambda: len(rig.commands) > count, 1.0, "neutral after deactivate")
+        neutral_at, effort = rig.commands[count]
+        assert effort == [0.0] * 4
+        assert neutral_at - t_deactivate < 0.05 and neutral_at - last_tick <= 0.1 + 0.05, \
+            "neutral stamped at the transition, within one control cycle of the last tick"
+        rig.spin_for(0.5)
+        assert len(rig.commands) == count + 1, "no pump command while inactive"
+        # re-activation: soft mode, observer reset
+        n_states = len(rig.states)
+        assert controller.trigger_activate() == SUCCESS
+        rig.spin_until(lambda: len(rig.states) > n_states, 2.0, "wheel state after re-activation")
+        first = rig.states[n_states][1]
+        assert all(first[w]["mode"] == "soft" and float(first[w]["beta"]) == 0.0 for w in WHEELS), first
+        rig.spin_until(lambda: rig.commands[-1][1][0] != 0.0, 3.0, "driving again")
+        # cleanup from inactive, shutdown from unconfigured
+        assert controller.trigger_deactivate() == SUCCESS
+        assert controller.trigger_cleanup() == SUCCESS and state_of(controller) == "unconfigured"
+        assert controller.count_publishers(topics.PUMP_COMMAND) == 0
+        assert controller.trigger_shutdown() == SUCCESS and state_of(controller) == "finalized"
+    finally:
+        rig.executor.remove_node(controller)
+        controller.destroy_node()
+        rig.close()
+
+
+def test_error_while_active_goes_to_neutral_via_on_error(context, monkeypatch):
+    controller = active_controller(context)
+    rig = Rig(context, controller)
+    try:
+        rig.setpoint = 1.0
+        rig.spin_until(lambda: rig.commands and rig.commands[-1][1][0] != 0.0, 5.0, "driving")
+        count = len(rig.commands)
+
+        def broken(reason="shutting down"):
+            raise RuntimeError("injected failure")
+
+        monkeypatch.setattr(controller, "stop", broken)  # the shutdown transition fails: on_error
+        controller.trigger_shutdown()
+        rig.spin_until(lambda: len(rig.commands) > count, 1.0, "neutral from on_error")
+        assert rig.commands[count][1] == [0.0] * 4
+        assert state_of(controller) == "unconfigured"
+        rig.spin_for(0.3)
+        assert len(rig.commands) == count + 1
+    finally:
+        rig.executor.remove_node(controller)
+        controller.destroy_node()
+        rig.close()
+
+
+def test_error_in_activate_leaves_no_pump_command(context, monkeypatch):
+    controller = ControllerNode(context=context)
+    rig = Rig(context, controller)
+    try:
+        assert controller.trigger_configure() == SUCCESS
+
+        def broken(*_):
+            raise RuntimeError("injected failure")
+
+        monkeypatch.setattr(controller.loop.guard, "clear", broken)
+        controller.trigger_activate()
+        assert state_of(controller) == "unconfigured"
+        rig.spin_for(0.3)
+        assert all(effort == [0.0] * 4 for _, effort in rig.commands)
+    finally:
+        rig.executor.remove_node(controller)
+        controller.destroy_node()
+        rig.close()
