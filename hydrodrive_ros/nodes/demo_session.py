@@ -49,6 +49,7 @@ NODE_NAMES = ("plant_sim", "can_bridge", "controller")
 EFFECT_NAMES = ("deadzone", "saturation", "reverse_gain_ratio", "rate_limit", "extra_delay")
 EXECUTOR_MODES = ("single", "threads")
 STOP_ORDER = ("controller", "can_bridge", "plant_sim")  # controller neutral first, the pump side last
+MANAGED = ("can_bridge", "controller")  # lifecycle nodes, brought up in this order (bridge first)
 
 
 class DemoError(RuntimeError):
@@ -261,15 +262,49 @@ class NodeSpinner:
             self._single.shutdown()
 
 
+def lifecycle_clients(node, spin_once, timeout_s: float) -> dict[str, object]:
+    """A LifecycleClient per managed node, their services waited for (as ``ros2 lifecycle`` would)."""
+    from hydrodrive_ros.nodes.lifecycle_client import LifecycleClient, LifecycleError
+
+    clients = {name: LifecycleClient(node, name, spin_once) for name in MANAGED}
+    try:
+        for client in clients.values():
+            client.wait_for_services(timeout_s)
+    except LifecycleError as exc:
+        raise DemoError(str(exc)) from None
+    return clients
+
+
+def bring_up_managed(clients: dict[str, object], timeout_s: float) -> None:
+    """``ros2 lifecycle set <node> configure`` then ``activate``: the bridge first, then the controller."""
+    from hydrodrive_ros.nodes.lifecycle_client import LifecycleError
+
+    for name in MANAGED:
+        try:
+            clients[name].bring_up(timeout_s)
+        except LifecycleError as exc:
+            raise DemoError(str(exc)) from None
+
+
+def deactivate_managed(clients: dict[str, object], spinner, timeout_s: float = 5.0) -> None:
+    """Controller deactivated first (neutral command, forwarded by the bridge), then the bridge (neutral frames)."""
+    from hydrodrive_ros.nodes.lifecycle_client import LifecycleError
+
+    for name in reversed(MANAGED):
+        try:
+            if clients[name].get(timeout_s) == "active":
+                clients[name].set("deactivate", timeout_s)
+        except LifecycleError:
+            continue  # the process side stops it with SIGINT (neutral on shutdown) anyway
+        spinner.spin_for(0.2)
+
+
 def stop_system_nodes(spinner: NodeSpinner, nodes: dict[str, object]) -> None:
-    """Controller neutral first (and forwarded by the bridge), then the bridge's neutral frames, then the plant."""
+    """Destroy the nodes in STOP_ORDER: each managed node goes through shutdown (neutral first)."""
     for name in STOP_ORDER:
         node = nodes.get(name)
         if node is None:
             continue
-        if hasattr(node, "stop"):
-            node.stop("demo finished")
-            spinner.spin_for(0.2)
         spinner.remove(node)
         node.destroy_node()
 
@@ -295,10 +330,13 @@ def _run_in_process(opts: DemoOptions, schedule: SetpointSchedule, recorder: Dem
         player, recorder_node = _ros_nodes_in(context, schedule, recorder)
         for node in [*nodes.values(), player, recorder_node]:
             spinner.add(node)
+        clients = lifecycle_clients(player, spinner.spin_once, opts.startup_timeout_s)
+        bring_up_managed(clients, opts.startup_timeout_s)
         progress = _Progress(opts, schedule, recorder)
         while not progress.done(player):
             spinner.spin_once(0.05)
             progress(player)
+        deactivate_managed(clients, spinner)
     finally:
         # The player keeps publishing (zeros after the profile) until the controller has stopped.
         stop_system_nodes(spinner, nodes)
@@ -341,6 +379,8 @@ def _run_processes(opts: DemoOptions, schedule: SetpointSchedule, recorder: Demo
         player, recorder_node = _ros_nodes_in(context, schedule, recorder)
         executor.add(player)
         executor.add(recorder_node)
+        clients = lifecycle_clients(player, executor.spin_once, opts.startup_timeout_s)
+        bring_up_managed(clients, opts.startup_timeout_s)
         progress = _Progress(opts, schedule, recorder)
         while not progress.done(player):
             executor.spin_once(0.05)
@@ -348,6 +388,7 @@ def _run_processes(opts: DemoOptions, schedule: SetpointSchedule, recorder: Demo
             for name, proc in procs.items():
                 if proc.poll() is not None:
                     raise DemoError(f"{name} exited with {proc.returncode} (log: {opts.out / (name + '.log')})")
+        deactivate_managed(clients, executor)
     finally:
         for name in STOP_ORDER:
             proc = procs.get(name)
