@@ -55,6 +55,7 @@ INSTALL_CACHE = Path(os.environ.get("HYDRODRIVE_INSTALL_CACHE", REPO / ".cache" 
 ARTIFACTS = REPO / "test-artifacts" / "vcan"
 CHANNEL = "vcan0"
 STOP_ORDER = ("controller", "can_bridge", "plant_sim")  # controller neutral first, the pump side last
+STARTUP_LIFECYCLE_S = 30.0  # s (scaled in the VM) for a started managed node to answer configure + activate
 
 
 def scaled(seconds: float) -> float:
@@ -181,8 +182,10 @@ def installed_package() -> Install:
 class NodeProcess:
     """One node executable as an OS process; its output goes to ``log``."""
 
-    def __init__(self, name: str, argv: list[str], env: dict[str, str], log: Path) -> None:
+    def __init__(self, name: str, argv: list[str], env: dict[str, str], log: Path,
+                 bring_up: Callable[[], None] | None = None) -> None:
         self.name, self.argv, self.env, self.log = name, argv, env, log
+        self.bring_up = bring_up  # managed nodes: configure + activate through the lifecycle services
         self.proc: subprocess.Popen | None = None
         self.started_at = 0.0  # wall time, s
         self.exited_at: float | None = None  # wall time at which wait() returned
@@ -202,6 +205,8 @@ class NodeProcess:
         proc = self.proc
         self._waiter = threading.Thread(target=self._wait, args=(proc,), daemon=True, name=f"wait-{self.name}")
         self._waiter.start()
+        if self.bring_up is not None:
+            self.bring_up()  # as `ros2 lifecycle set <node> configure` + `activate` would
 
     def _wait(self, proc: subprocess.Popen) -> None:
         proc.wait()
@@ -462,6 +467,8 @@ class Observer:
         from std_msgs.msg import Float64
 
         from hydrodrive_ros.nodes import topics
+        from hydrodrive_ros.nodes.demo_session import MANAGED
+        from hydrodrive_ros.nodes.lifecycle_client import LifecycleClient
         from hydrodrive_ros.nodes.recorder import OBSERVE_QOS
 
         self.names = list(wheel_names)
@@ -502,6 +509,7 @@ class Observer:
         self.last_setpoint_t = 0.0  # wall time of the last setpoint message
         node.create_timer(0.05, self._publish_setpoint)
         self.plant_params = AsyncParameterClient(node, "plant_sim")
+        self.lifecycle = {name: LifecycleClient(node, name) for name in MANAGED}
         self._rclpy = rclpy
         self._thread = threading.Thread(target=self._spin, daemon=True, name="observer-spin")
         self._thread.start()
@@ -686,8 +694,22 @@ class System:
         self.procs = {
             name: NodeProcess(name, [str(self.install.executable(name)), "--ros-args", "--params-file",
                                      str(self.install.config), "--params-file", str(params)],
-                              env, run_dir / f"{name}.log")
+                              env, run_dir / f"{name}.log", self._bring_up(name))
             for name in EXECUTABLES}
+
+    def _bring_up(self, name: str) -> Callable[[], None] | None:
+        """configure + activate a managed node through its lifecycle services once its process is up."""
+        client = self.observer.lifecycle.get(name)
+        if client is None:
+            return None
+
+        def bring_up() -> None:
+            try:
+                client.bring_up(timeout_s=scaled(STARTUP_LIFECYCLE_S))
+            except Exception as exc:
+                raise ScenarioError(f"{name}: {exc}; log tail:\n{self.procs[name].log_tail()}") from None
+
+        return bring_up
 
     def cpu_times(self) -> dict[str, tuple[int, float]]:
         """(pid, CPU seconds user + system) of each node process and of this test process."""

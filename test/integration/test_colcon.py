@@ -1,5 +1,7 @@
 """colcon build of the package in a temporary workspace, then each executable started the way
-``ros2 run hydrodrive_ros <exe>`` resolves it, and stopped with SIGINT: it must exit 0, no traceback.
+``ros2 run hydrodrive_ros <exe>`` resolves it, the managed nodes (can_bridge, controller) driven
+through their lifecycle services to active as ``ros2 lifecycle set`` does, and stopped with
+SIGINT: it must exit 0, no traceback.
 
 ``ros2 run`` looks the package up in the ament index (``get_package_prefix``, which reads
 AMENT_PREFIX_PATH) and executes ``<prefix>/lib/<package>/<exe>``; the environment comes from
@@ -20,6 +22,8 @@ import pytest
 from system import PACKAGE, stage_sources
 
 EXECUTABLES = ("can_bridge", "controller", "plant_sim")
+MANAGED = ("can_bridge", "controller")
+INSTALLED_SCRIPTS = (*EXECUTABLES, "hydrodrive")
 DOMAIN_ID = "80"
 RUN_S = 2.0  # how long each executable runs once it is in the ROS graph (it must still be alive then)
 STARTUP_TIMEOUT_S = 60.0
@@ -56,12 +60,20 @@ def sourced_env(workspace) -> dict[str, str]:
 
 def test_install_layout(workspace):
     install = workspace / "install" / PACKAGE
-    for exe in EXECUTABLES:
+    for exe in INSTALLED_SCRIPTS:
         path = install / "lib" / PACKAGE / exe
         assert path.is_file() and os.access(path, os.X_OK), f"{path} missing or not executable"
     assert (install / "share" / "ament_index" / "resource_index" / "packages" / PACKAGE).is_file()
-    for name in ("package.xml", "config/hydrodrive.yaml", "launch/vehicle.launch.py", "launch/sim.launch.py"):
+    for name in ("package.xml", "config/hydrodrive.yaml", "config/hydrodrive.dbc", "config/profiles.yaml",
+                 "launch/vehicle.launch.py", "launch/sim.launch.py"):
         assert (install / "share" / PACKAGE / name).is_file(), name
+
+
+def test_installed_hydrodrive_cli_runs(workspace, sourced_env):
+    path = workspace / "install" / PACKAGE / "lib" / PACKAGE / "hydrodrive"
+    out = subprocess.run([str(path), "--help"], env=sourced_env, cwd=workspace, capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0 and "usage" in out.stdout.lower(), out.stderr[-2000:]
 
 
 def test_ament_index_resolves_installed_package(workspace, sourced_env):
@@ -81,24 +93,45 @@ def _ros2_run_path(env: dict[str, str], exe: str) -> Path:
     return Path(prefix) / "lib" / PACKAGE / exe
 
 
-def _wait_until_running(names: set[str], procs: dict, timeout_s: float = STARTUP_TIMEOUT_S) -> None:
-    """Until every node is in the ROS graph (imports done, node constructed), or a process has exited."""
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
+class Probe:
+    """rclpy in the test process: a node spun by a thread, with lifecycle clients for the managed nodes."""
 
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=int(DOMAIN_ID), signal_handler_options=SignalHandlerOptions.NO)
-    probe = rclpy.create_node("colcon_probe", context=context)
-    try:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            up = {name for name, _ in probe.get_node_names_and_namespaces()}
-            if names <= up or any(proc.poll() is not None for proc, _ in procs.values()):
-                return
-            time.sleep(0.2)
-    finally:
-        probe.destroy_node()
-        context.try_shutdown()
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        from hydrodrive_ros.nodes.lifecycle_client import LifecycleClient
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=int(DOMAIN_ID), signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("colcon_probe", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.lifecycle = {name: LifecycleClient(self.node, name, self.spin_once) for name in MANAGED}
+
+    def spin_once(self, timeout_s: float) -> None:
+        self.executor.spin_once(timeout_sec=timeout_s)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+def _wait_until_running(probe: Probe, names: set[str], procs: dict, timeout_s: float = STARTUP_TIMEOUT_S) -> None:
+    """Until every node is in the ROS graph (imports done, node constructed); fails on timeout or an exit."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        up = {name for name, _ in probe.node.get_node_names_and_namespaces()}
+        exited = [exe for exe, (proc, _) in procs.items() if proc.poll() is not None]
+        if exited:
+            pytest.fail(f"{', '.join(exited)} exited before joining the ROS graph")
+        if names <= up:
+            return
+        if time.monotonic() > deadline:
+            pytest.fail(f"not in the ROS graph after {timeout_s:.0f} s: {sorted(names - up)}")
+        probe.spin_once(0.2)
 
 
 def test_executables_start_and_exit_cleanly_on_sigint(workspace, sourced_env, tmp_path):
@@ -111,7 +144,15 @@ def test_executables_start_and_exit_cleanly_on_sigint(workspace, sourced_env, tm
         log = (tmp_path / f"{exe}.log").open("w+")
         procs[exe] = (subprocess.Popen(args, env=sourced_env, cwd=tmp_path, stdout=log, stderr=subprocess.STDOUT),
                       log)
-    _wait_until_running(set(EXECUTABLES), procs)
+    probe = Probe()
+    try:
+        _wait_until_running(probe, set(EXECUTABLES), procs)
+        for name in MANAGED:  # started on their own they wait unconfigured: nothing moves
+            assert probe.lifecycle[name].get(timeout_s=STARTUP_TIMEOUT_S) == "unconfigured"
+            probe.lifecycle[name].bring_up(timeout_s=STARTUP_TIMEOUT_S)
+            assert probe.lifecycle[name].get() == "active"
+    finally:
+        probe.close()
     time.sleep(RUN_S)
     failures = []
     for exe, (proc, _) in procs.items():
