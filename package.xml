@@ -11,7 +11,11 @@
   <maintainer email="maintainers@hydrodrive-ros.org">hydrodrive_ros maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- every key resolves with rosdep for ubuntu noble / jazzy: test/test_package_xml.py -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
@@ -25,7 +29,8 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-can</exec_depend>
-  <exec_depend>python3-cantools</exec_depend>
+  <!-- rosdep/python.yaml has no python3-cantools: the -pip key installs cantools with pip -->
+  <exec_depend>python3-cantools-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -2,6 +2,10 @@
 # pure-Python core (hydrodrive_ros.parameters reads the "/**" section).
 # Units: u in [-1, 1]; engine speed in rev/s (rpm / 60); wheel speed in m/s;
 # position and backlash in m of wheel travel; K in m per engine rev (K*u*omega is a speed).
+# The launch arguments (interface, channel, use_sim_time, publish_clock, autostart) are NOT set in
+# the node sections below: a node section would win over the launch file's values (launch_ros
+# passes them under /**). Defaults: can_bridge socketcan can0, plant_sim socketcan vcan0,
+# autostart false. launch/*.launch.py refuse a params file whose node sections set them.
 /**:
   ros__parameters:
     sample_time: 0.1            # s, controller period and model sample time (paper: 100 ms)
@@ -50,10 +54,12 @@ controller:
     open_loop_wheels: [wheel_1, wheel_2, wheel_3, wheel_4]
 can_bridge:
   ros__parameters:
-    interface: socketcan          # python-can interface; virtual for the in-process demo
-    channel: can0                 # can0 on the vehicle, vcan0 in the vcan tests
+    # interface / channel: launch arguments (default socketcan, can0)
     bitrate: 250000               # bit/s (socketcan: set with `ip link set can0 type can bitrate ...`)
+    can_filters: true             # receive only the CAN map's ids (kernel filters on SocketCAN)
+    engine_source_address: "0x00" # J1939 SA of the engine controller ("any": every EEC1 source)
     command_timeout: 0.3          # s without a new pump command -> neutral frames
+    future_tolerance: 0.1         # s a command stamp may lie ahead of this clock (else refused)
     neutral_period: 0.1           # s between neutral frames while commands are stale
     stale_timeout: 0.3            # s, encoder / engine data older than this are reported stale
     speed_window: 0.1             # s of pump-ECU time per wheel speed (the paper's 100 ms sample)
@@ -62,8 +68,7 @@ can_bridge:
     reconnect_backoff_max: 2.0    # s, longest wait between reconnect attempts
 plant_sim:
   ros__parameters:
-    interface: socketcan
-    channel: vcan0
+    # interface / channel: launch arguments (default socketcan, vcan0)
     bitrate: 250000
     internal_step: 0.01           # s, plant step (sample_time 0.1 s is the model's)
     encoder_rate: 50.0            # Hz per wheel
@@ -83,6 +88,6 @@ plant_sim:
       reverse_gain_ratio: 1.0
       rate_limit: 0.0             # u per s, 0 = none
       extra_delay: 0.0            # s added to every wheel's delay
-    publish_clock: false          # true: publish /clock, others use_sim_time
+    # publish_clock: launch argument of sim.launch.py (= its use_sim_time); true: publish /clock
     time_scale: 1.0               # sim s per wall s (needs publish_clock)
     diagnostics_period: 1.0
