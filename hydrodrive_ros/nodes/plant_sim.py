@@ -120,7 +120,8 @@ class PlantSimNode(Node):
                               eec1_period=1.0 / self.p["eec1_rate"], command_timeout=self.p["command_timeout"],
                               max_counter_jump=self.p["max_counter_jump"], engine=engine, stats=self.stats)
         self.sim.engine_mode, self.sim.encoder_mode = self.p["engine_speed_mode"], self.p["encoder_mode"]
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
 
         if bus is not None:
             factory, owns = (lambda: bus), False
@@ -147,18 +148,29 @@ class PlantSimNode(Node):
             self._thread.start()
 
     # ---- parameters --------------------------------------------------------------------------
-    def _on_set_parameters(self, params: list[Parameter]):
+    def _changed_values(self, params: list[Parameter]) -> dict[str, Any]:
+        values = dict(self.p)
+        values.update({p.name: p.value for p in params if p.name in self.p})
+        return values
+
+    def _validate_parameters(self, params: list[Parameter]):
+        """On-set callback: check ranges and the engine profile / effects they make; changes nothing."""
         result = check_changes(self.specs, params)
         if not result.successful:
             return result
-        values = dict(self.p)
-        values.update({p.name: p.value for p in params if p.name in self.p})
+        values = self._changed_values(params)
         try:
-            engine = EngineProfile.from_flat(values["engine_rpm"], values["engine_profile"])
-            effects = effects_from(values)
+            EngineProfile.from_flat(values["engine_rpm"], values["engine_profile"])
+            effects_from(values)
         except (ParameterError, ValueError) as exc:
             result.successful, result.reason = False, str(exc)
-            return result
+        return result
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        """Post-set callback: the accepted values reach the simulation (under its lock)."""
+        values = self._changed_values(params)
+        engine = EngineProfile.from_flat(values["engine_rpm"], values["engine_profile"])
+        effects = effects_from(values)
         with self._lock:
             self.p = values
             self.sim.engine = engine
@@ -167,7 +179,6 @@ class PlantSimNode(Node):
             self.sim.ecu.max_counter_jump = values["max_counter_jump"]
             pump = self.sim.plant.pump
             pump.effects, pump.max_step = effects, effects.rate_limit * self.sim.dt
-        return result
 
     def _on_bus_state(self, up: bool, reason: str) -> None:
         if up:

@@ -344,8 +344,13 @@ def test_failing_configure_stays_unconfigured_naming_the_reason(ctx, override, r
 
 
 def test_run_time_parameter_change_is_validated(rig):
+    assert rig.node._validate_parameters([Parameter("command_timeout", value=0.7)]).successful
+    assert rig.node.p["command_timeout"] == 0.3 and rig.node.loop.params.command_timeout == 0.3  # judged only
     result = rig.node.set_parameters([Parameter("command_timeout", value=0.5)])[0]
-    assert result.successful and rig.node.p["command_timeout"] == 0.5
+    assert result.successful and rig.node.p["command_timeout"] == 0.5 and rig.node.loop.params.command_timeout == 0.5
+    assert rig.node.set_parameters([Parameter("engine_source_address", value="any")])[0].successful
+    assert rig.node.loop.params.engine_source_address is None
+    assert not rig.node.set_parameters([Parameter("engine_source_address", value="0x1FF")])[0].successful
     assert not rig.node.set_parameters([Parameter("command_timeout", value=-1.0)])[0].successful
     assert not rig.node.set_parameters([Parameter("channel", value="can1")])[0].successful  # read-only
 

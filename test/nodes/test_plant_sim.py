@@ -212,3 +212,14 @@ def test_engine_rpm_parameter_is_not_shadowed_by_the_yaml_profile():
 
     plant = yaml.safe_load(DEFAULT_CONFIG.read_text())["plant_sim"]["ros__parameters"]
     assert "engine_profile" not in plant
+
+
+def test_parameter_callbacks_validate_then_apply(rig):
+    """The on-set callback only judges; the post-set callback changes the simulation."""
+    engine = rig.node.sim.engine
+    judged = rig.node._validate_parameters([Parameter("engine_rpm", value=1200.0)])
+    assert judged.successful and rig.node.sim.engine is engine and rig.node.p["engine_rpm"] != 1200.0
+    refused = rig.node.set_parameters([Parameter("effects.saturation", value=0.0)])[0]
+    assert not refused.successful and rig.node.sim.plant.pump.effects.saturation == 1.0
+    assert rig.node.set_parameters([Parameter("engine_rpm", value=1200.0)])[0].successful
+    assert rig.node.sim.engine.rpm(0.0) == 1200.0 and rig.node.p["engine_rpm"] == 1200.0
