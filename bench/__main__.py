@@ -50,6 +50,9 @@ def main(argv: list[str] | None = None) -> int:
     report = {"machine": {"python": sys.version.split()[0], "platform": platform.platform(),
                           "processor": platform.processor()},
               "quick": args.quick, "benchmarks": {}}
+    if args.only and args.json.exists():  # --only rewrites its own keys, keeps the others
+        previous = json.loads(args.json.read_text())
+        report["benchmarks"] = previous.get("benchmarks", {})
     for name in args.only or sorted(modules):
         module = modules[name]
         print(f"\n== {module.TITLE} ==", flush=True)

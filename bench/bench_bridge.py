@@ -1,12 +1,22 @@
-"""can_bridge decode throughput with zero loss (target: >= 8,000 frames/s sustained, 30 s).
+"""can_bridge decode throughput with zero loss (target: >= 8,000 frames/s sustained, 30 s), and the
+bridge's CPU with and without the CAN map's filters on a bus loaded with unrelated frames.
 
-Two rows. ``core``: the decoder the node uses (CanMap.decode with checksum + PulseCounter)
+Throughput rows. ``core``: the decoder the node uses (CanMap.decode with checksum + PulseCounter)
 on pre-built frames, as fast as it goes, one thread. ``node``: a CanBridgeNode on a python-can
 virtual bus, spun by a SingleThreadedExecutor, fed by a sender thread paced at the target rate
 (4 encoder frames + EEC1, all valid); every frame the bridge's reader receives is counted
 (rx_frames) and must decode (decoded), and what it decodes is published to ROS as in
 operation. Loss = sent - counted after the run (the virtual bus queue never drops, so a slow
-reader shows up as backlog and, at the end, as frames still queued).
+reader shows up as backlog and, at the end, as frames still queued). The rate is counted frames
+over the sender's active time; the target is met only at >= 8,000 frames/s with zero loss
+(no allowance).
+
+Filter rows (``filters on`` / ``filters off``): an active bridge on a virtual bus carrying the
+vehicle's own traffic (4 encoders at 50 Hz, EEC1 at 20 Hz) plus ``UNRELATED_FPS`` frames/s of
+J1939 ids that are not on the CAN map; CPU = the bridge's reader thread plus its executor thread
+(thread CPU clocks) over the run, in percent of one core. On the python-can virtual bus the
+filters run in python-can (software); on SocketCAN the same filters are applied in the kernel,
+which this machine's kernel (no CAN) cannot show.
 """
 
 from __future__ import annotations
@@ -19,6 +29,8 @@ import uuid
 
 TITLE = "can_bridge decode throughput, zero loss (target >= 8000 frames/s for 30 s)"
 TARGET_FPS = 8000.0
+UNRELATED_FPS = 3000.0  # frames/s of ids not on the CAN map (a busy J1939 tractor bus)
+UNRELATED_PGNS = (0xFEF1, 0xFEEE, 0xFEF2, 0xFEF5, 0xF003, 0xFECA, 0xFEE5, 0xFEFC)  # CCVS, ET1, LFE, AMB, EEC2, DM1...
 
 
 def _frames(cmap, n: int) -> list:
@@ -61,12 +73,14 @@ def bench_node(seconds: float, fps: float) -> dict:
 
     from hydrodrive_ros.can.can_map import CanMap
     from hydrodrive_ros.nodes.can_bridge import CanBridgeNode
+    from hydrodrive_ros.nodes.managed import bring_up
 
     channel = f"bench-{uuid.uuid4().hex[:8]}"
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=int(os.environ.get("ROS_DOMAIN_ID", "43")))
     node = CanBridgeNode(context=context, parameter_overrides=[
         Parameter("interface", value="virtual"), Parameter("channel", value=channel)])
+    bring_up(node)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     sender = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
@@ -74,10 +88,11 @@ def bench_node(seconds: float, fps: float) -> dict:
     chunk = max(1, int(fps / 200))  # send in 5 ms bursts
     sent = [0]
     backlog = [0]
+    window = [0.0, 0.0]  # sender's first and last send, perf_counter s
     done = threading.Event()
 
     def send() -> None:
-        t0 = time.perf_counter()
+        t0 = window[0] = time.perf_counter()
         k = 0
         while not done.is_set():
             due = t0 + sent[0] / fps
@@ -88,6 +103,7 @@ def bench_node(seconds: float, fps: float) -> dict:
                 sender.send(frames[k])
                 k = (k + 1) % len(frames)
                 sent[0] += 1
+            window[1] = time.perf_counter()
 
     def watch() -> None:
         queue = node.connection.bus.queue  # the virtual bus's receive queue
@@ -115,16 +131,92 @@ def bench_node(seconds: float, fps: float) -> dict:
     rclpy.shutdown(context=context)
     counted = int(snap["decoded"])
     lost = sent[0] - int(snap["rx_frames"])
+    rate = counted / (window[1] - window[0])
     return {"path": "node receive path (virtual bus, publishing)", "target_fps": fps, "duration_s": elapsed,
-            "sent": sent[0], "counted": counted, "lost": lost, "frames_per_s": counted / elapsed,
-            "max_backlog": backlog[0], "ok": lost == 0 and counted == sent[0] and counted / elapsed >= 0.98 * fps}
+            "sent": sent[0], "counted": counted, "lost": lost, "frames_per_s": rate,
+            "max_backlog": backlog[0], "ok": lost == 0 and counted == sent[0] and rate >= fps}
+
+
+def _thread_cpu_s(thread: threading.Thread) -> float:
+    return time.clock_gettime(time.pthread_getcpuclockid(thread.ident))
+
+
+def bench_filters(seconds: float, filters: bool, unrelated_fps: float = UNRELATED_FPS) -> dict:
+    """CPU of an active bridge (reader + executor thread) with or without the CAN map's filters."""
+    import can
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from hydrodrive_ros.can import j1939
+    from hydrodrive_ros.can.can_map import CanMap
+    from hydrodrive_ros.nodes.can_bridge import CanBridgeNode
+    from hydrodrive_ros.nodes.managed import bring_up
+
+    channel = f"bench-filters-{uuid.uuid4().hex[:8]}"
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(os.environ.get("ROS_DOMAIN_ID", "43")))
+    node = CanBridgeNode(context=context, parameter_overrides=[
+        Parameter("interface", value="virtual"), Parameter("channel", value=channel),
+        Parameter("can_filters", value=filters)])
+    bring_up(node)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    sender = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+    cmap = CanMap()
+    unrelated = [can.Message(arbitration_id=j1939.make_id(6, pgn, sa), data=bytes(8), is_extended_id=True)
+                 for pgn in UNRELATED_PGNS for sa in (0x00, 0x03, 0x0B, 0x17)]
+    done = threading.Event()
+    sent = {"own": 0, "unrelated": 0}
+
+    def send() -> None:
+        t0, k, step = time.perf_counter(), 0, 0.01  # 10 ms: 2 encoder rounds per 20 ms, EEC1 every 50 ms
+        while not done.is_set():
+            tick = int((time.perf_counter() - t0) / step)
+            if tick % 2 == 0:
+                for i in range(4):
+                    sender.send(cmap.encode_encoder(i, 7 * tick * (i + 1), 10 * tick, tick // 2))
+                    sent["own"] += 1
+            if tick % 5 == 0:
+                sender.send(cmap.encode_engine_speed(1500.0))
+                sent["own"] += 1
+            for _ in range(int(unrelated_fps * step)):
+                sender.send(unrelated[k % len(unrelated)])
+                k += 1
+                sent["unrelated"] += 1
+            time.sleep(max(0.0, t0 + (tick + 1) * step - time.perf_counter()))
+
+    thread = threading.Thread(target=send, daemon=True)
+    reader = node._reader
+    start, main0, reader0 = time.perf_counter(), time.thread_time(), _thread_cpu_s(reader)
+    thread.start()
+    while time.perf_counter() - start < seconds:
+        executor.spin_once(timeout_sec=0.01)
+    cpu = time.thread_time() - main0 + _thread_cpu_s(reader) - reader0
+    elapsed = time.perf_counter() - start
+    done.set()
+    thread.join()
+    snap = node.stats.snapshot()
+    node.destroy_node()
+    executor.shutdown()
+    sender.shutdown()
+    rclpy.shutdown(context=context)
+    return {"path": f"filters {'on' if filters else 'off'}: own traffic + {unrelated_fps:g} unrelated frames/s",
+            "target_fps": "-", "duration_s": elapsed, "sent": sent["own"] + sent["unrelated"],
+            "counted": int(snap["decoded"]), "lost": "-", "frames_per_s": snap["rx_frames"] / elapsed,
+            "max_backlog": "-", "ok": "-", "cpu_percent": 100.0 * cpu / elapsed,
+            "received": int(snap["rx_frames"]), "unknown_ids": int(snap["unknown_ids"])}
 
 
 def run(args) -> list[dict]:
     quick = bool(getattr(args, "quick", False))
     seconds = float(getattr(args, "seconds", None) or (3.0 if quick else 30.0))
     fps = float(getattr(args, "fps", None) or TARGET_FPS)
-    return [bench_core(20_000 if quick else 200_000), bench_node(seconds, fps)]
+    filter_s = 3.0 if quick else 20.0
+    rows = [bench_core(20_000 if quick else 200_000), bench_node(seconds, fps),
+            bench_filters(filter_s, filters=True), bench_filters(filter_s, filters=False)]
+    columns = list(dict.fromkeys(k for row in rows for k in row))
+    return [{k: row.get(k, "-") for k in columns} for row in rows]
 
 
 if __name__ == "__main__":

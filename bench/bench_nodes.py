@@ -89,7 +89,14 @@ def measure(duration_s: float, mode: str = "single", domain_id: int | None = Non
     """Run the three nodes for duration_s (wall) and return the raw measurements."""
     from hydrodrive_ros.can.can_map import KIND_COMMAND, CanMap
     from hydrodrive_ros.nodes import topics
-    from hydrodrive_ros.nodes.demo_session import NodeSpinner, create_system_nodes, init_context, stop_system_nodes
+    from hydrodrive_ros.nodes.demo_session import (
+        MANAGED,
+        NodeSpinner,
+        create_system_nodes,
+        init_context,
+        stop_system_nodes,
+    )
+    from hydrodrive_ros.nodes.managed import bring_up
     from hydrodrive_ros.nodes.setpoint_player import SetpointPlayerNode
 
     system = load_system(DEFAULT_CONFIG)
@@ -113,6 +120,8 @@ def measure(duration_s: float, mode: str = "single", domain_id: int | None = Non
     durations: list[float] = []
     try:
         nodes = create_system_nodes(context)
+        for name in MANAGED:  # what autostart does: configure, then activate
+            assert bring_up(nodes[name]), f"{name}: {nodes[name].configure_error}"
         schedule = SetpointSchedule.from_profile("paper_ramp_step", system.sample_time, system.wheel_names)
         player = SetpointPlayerNode(schedule, use_sim_time=False, context=context)
         meters = {name: _CpuMeter(node) for name, node in nodes.items()}
