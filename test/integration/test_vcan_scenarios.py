@@ -43,7 +43,8 @@ FORWARDING_S = 0.1  # measured 30-60 ms in the emulated VM under load
 
 @pytest.fixture(scope="module")
 def system(tmp_path_factory) -> Iterator[System]:
-    sys_ = System(SystemOptions(domain_id=DOMAIN_ID, engine_rpm=ENGINE_RPM),
+    # can_filters off: test_bus_abuse counts the unknown ids the bridge receives
+    sys_ = System(SystemOptions(domain_id=DOMAIN_ID, engine_rpm=ENGINE_RPM, bridge={"can_filters": False}),
                   tmp_path_factory.mktemp("vcan-system"))
     try:
         sys_.ensure_running()
@@ -376,7 +377,7 @@ def bad_frames(system: System, rng: np.random.Generator, count: int) -> tuple[li
         else:
             while True:
                 frame_id = int(rng.integers(0, 1 << 29))
-                if frame_id not in cm.frame_ids:
+                if not cm.is_known(frame_id):  # J1939: also no known PGN/source address at another priority
                     break
             n = int(rng.integers(0, 9))
             out.append(system.injector.pack(frame_id, rng.bytes(n)))
