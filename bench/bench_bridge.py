@@ -15,21 +15,28 @@ Filter rows (``filters on`` / ``filters off``): an active bridge on a virtual bu
 vehicle's own traffic (4 encoders at 50 Hz, EEC1 at 20 Hz) plus ``UNRELATED_FPS`` frames/s of
 J1939 ids that are not on the CAN map; CPU = the bridge's reader thread plus its executor thread
 (thread CPU clocks) over the run, in percent of one core. On the python-can virtual bus the
-filters run in python-can (software); on SocketCAN the same filters are applied in the kernel,
-which this machine's kernel (no CAN) cannot show.
+filters run in python-can (software). The ``socketcan`` filter rows measure the same on a real
+SocketCAN vcan0, where the kernel applies the filters: on this host's vcan0 if it has one, else
+in the QEMU VM of test/integration/vcan_vm.py (TCG: its CPU is about 15x slower than the host's,
+so its percentages compare with each other, not with the host rows).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import sys
 import threading
 import time
 import uuid
+from pathlib import Path
 
 TITLE = "can_bridge decode throughput, zero loss (target >= 8000 frames/s for 30 s)"
 TARGET_FPS = 8000.0
 UNRELATED_FPS = 3000.0  # frames/s of ids not on the CAN map (a busy J1939 tractor bus)
+REPO = Path(__file__).resolve().parents[1]
+SOCKETCAN_CHANNEL = "vcan0"
 UNRELATED_PGNS = (0xFEF1, 0xFEEE, 0xFEF2, 0xFEF5, 0xF003, 0xFECA, 0xFEE5, 0xFEFC)  # CCVS, ET1, LFE, AMB, EEC2, DM1...
 
 
@@ -141,7 +148,8 @@ def _thread_cpu_s(thread: threading.Thread) -> float:
     return time.clock_gettime(time.pthread_getcpuclockid(thread.ident))
 
 
-def bench_filters(seconds: float, filters: bool, unrelated_fps: float = UNRELATED_FPS) -> dict:
+def bench_filters(seconds: float, filters: bool, unrelated_fps: float = UNRELATED_FPS, interface: str = "virtual",
+                  channel: str | None = None) -> dict:
     """CPU of an active bridge (reader + executor thread) with or without the CAN map's filters."""
     import can
     import rclpy
@@ -153,16 +161,16 @@ def bench_filters(seconds: float, filters: bool, unrelated_fps: float = UNRELATE
     from hydrodrive_ros.nodes.can_bridge import CanBridgeNode
     from hydrodrive_ros.nodes.managed import bring_up
 
-    channel = f"bench-filters-{uuid.uuid4().hex[:8]}"
+    channel = channel or f"bench-filters-{uuid.uuid4().hex[:8]}"
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=int(os.environ.get("ROS_DOMAIN_ID", "43")))
     node = CanBridgeNode(context=context, parameter_overrides=[
-        Parameter("interface", value="virtual"), Parameter("channel", value=channel),
+        Parameter("interface", value=interface), Parameter("channel", value=channel),
         Parameter("can_filters", value=filters)])
     bring_up(node)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    sender = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+    sender = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
     cmap = CanMap()
     unrelated = [can.Message(arbitration_id=j1939.make_id(6, pgn, sa), data=bytes(8), is_extended_id=True)
                  for pgn in UNRELATED_PGNS for sa in (0x00, 0x03, 0x0B, 0x17)]
@@ -201,7 +209,9 @@ def bench_filters(seconds: float, filters: bool, unrelated_fps: float = UNRELATE
     executor.shutdown()
     sender.shutdown()
     rclpy.shutdown(context=context)
-    return {"path": f"filters {'on' if filters else 'off'}: own traffic + {unrelated_fps:g} unrelated frames/s",
+    where = "virtual bus" if interface == "virtual" else f"{interface} {channel}" + (
+        " in the QEMU VM" if os.environ.get("HYDRODRIVE_IN_VM") == "1" else "")
+    return {"path": f"{where}, filters {'on' if filters else 'off'}: own traffic + {unrelated_fps:g} unrelated/s",
             "target_fps": "-", "duration_s": elapsed, "sent": sent["own"] + sent["unrelated"],
             "counted": int(snap["decoded"]), "lost": "-", "frames_per_s": snap["rx_frames"] / elapsed,
             "max_backlog": "-", "ok": "-", "cpu_percent": 100.0 * cpu / elapsed,
@@ -215,19 +225,46 @@ def run(args) -> list[dict]:
     filter_s = 3.0 if quick else 20.0
     rows = [bench_core(20_000 if quick else 200_000), bench_node(seconds, fps),
             bench_filters(filter_s, filters=True), bench_filters(filter_s, filters=False)]
+    if not quick:
+        rows += socketcan_rows(filter_s)
     columns = list(dict.fromkeys(k for row in rows for k in row))
     return [{k: row.get(k, "-") for k in columns} for row in rows]
 
 
-if __name__ == "__main__":
-    import sys
-    from pathlib import Path
+def socketcan_rows(seconds: float, channel: str = SOCKETCAN_CHANNEL) -> list[dict]:
+    """The filter rows on SocketCAN (kernel filters): here if vcan0 exists, else run in the QEMU VM."""
+    sys.path.insert(0, str(REPO / "test" / "integration"))
+    import vcan_vm
 
+    if vcan_vm.in_vm() or vcan_vm.host_vcan_available(channel):
+        return [bench_filters(seconds, f, interface="socketcan", channel=channel) for f in (True, False)]
+    ok, why = vcan_vm.vm_possible()
+    if not ok:
+        return [{"path": f"socketcan {channel}: not measured", "ok": why}]
+    out = REPO / ".cache" / "bench-bridge-socketcan.json"
+    out.unlink(missing_ok=True)
+    rc, text = vcan_vm.run_in_vm([sys.executable, str(Path(__file__).resolve()), "--socketcan-rows", str(out),
+                                  "--filter-seconds", str(seconds)], cwd=REPO)
+    if rc != 0 or not out.exists():
+        last = text.strip().splitlines()[-1] if text.strip() else ""
+        return [{"path": f"socketcan {channel} in the QEMU VM: not measured", "ok": f"exit {rc}: {last}"}]
+    return json.loads(out.read_text())
+
+
+if __name__ == "__main__":
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
     parser = argparse.ArgumentParser(description=TITLE)
+    parser.add_argument("--socketcan-rows", type=Path, help="only the SocketCAN filter rows, written as JSON here")
+    parser.add_argument("--filter-seconds", type=float, default=20.0, help="duration of each filter row")
     parser.add_argument("--quick", action="store_true", help="3 s instead of 30 s")
     parser.add_argument("--seconds", type=float, help="duration of the node run")
     parser.add_argument("--fps", type=float, help=f"target frames/s (default {TARGET_FPS:g})")
     from bench.__main__ import format_table
 
-    print(format_table(run(parser.parse_args())))
+    options = parser.parse_args()
+    if options.socketcan_rows:
+        rows = socketcan_rows(options.filter_seconds)
+        options.socketcan_rows.write_text(json.dumps(rows, indent=2))
+        print(format_table(rows))
+    else:
+        print(format_table(run(options)))

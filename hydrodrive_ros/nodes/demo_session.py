@@ -336,7 +336,7 @@ def _run_in_process(opts: DemoOptions, schedule: SetpointSchedule, recorder: Dem
         while not progress.done(player):
             spinner.spin_once(0.05)
             progress(player)
-        deactivate_managed(clients, spinner)
+        deactivate_managed(clients, spinner, opts.startup_timeout_s)
     finally:
         # The player keeps publishing (zeros after the profile) until the controller has stopped.
         stop_system_nodes(spinner, nodes)
@@ -388,7 +388,7 @@ def _run_processes(opts: DemoOptions, schedule: SetpointSchedule, recorder: Demo
             for name, proc in procs.items():
                 if proc.poll() is not None:
                     raise DemoError(f"{name} exited with {proc.returncode} (log: {opts.out / (name + '.log')})")
-        deactivate_managed(clients, executor)
+        deactivate_managed(clients, executor, opts.startup_timeout_s)
     finally:
         for name in STOP_ORDER:
             proc = procs.get(name)
