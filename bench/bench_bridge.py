@@ -14,11 +14,12 @@ over the sender's active time; the target is met only at >= 8,000 frames/s with 
 Filter rows (``filters on`` / ``filters off``): an active bridge on a virtual bus carrying the
 vehicle's own traffic (4 encoders at 50 Hz, EEC1 at 20 Hz) plus ``UNRELATED_FPS`` frames/s of
 J1939 ids that are not on the CAN map; CPU = the bridge's reader thread plus its executor thread
-(thread CPU clocks) over the run, in percent of one core. On the python-can virtual bus the
-filters run in python-can (software). The ``socketcan`` filter rows measure the same on a real
-SocketCAN vcan0, where the kernel applies the filters: on this host's vcan0 if it has one, else
+(thread CPU clocks; the sender is another thread) over the run, in percent of one core. On the
+python-can virtual bus the filters run in python-can (software). The ``socketcan`` filter rows
+measure the same on a real SocketCAN vcan0, where the kernel applies the filters: on this host's vcan0 if it has one, else
 in the QEMU VM of test/integration/vcan_vm.py (TCG: its CPU is about 15x slower than the host's,
-so its percentages compare with each other, not with the host rows).
+so its percentages compare with each other, not with the host rows); there the sender is a
+separate process and the CPU is the whole bridge process.
 """
 
 from __future__ import annotations
@@ -148,16 +149,75 @@ def _thread_cpu_s(thread: threading.Thread) -> float:
     return time.clock_gettime(time.pthread_getcpuclockid(thread.ident))
 
 
+def _traffic(cmap, tick: int, unrelated: list, k: int, per_tick: int) -> tuple[list, int]:
+    """The frames of one 10 ms tick: encoders every 20 ms, EEC1 every 50 ms, ``per_tick`` unrelated."""
+    frames = []
+    if tick % 2 == 0:
+        frames += [cmap.encode_encoder(i, 7 * tick * (i + 1), 10 * tick, tick // 2) for i in range(4)]
+    if tick % 5 == 0:
+        frames.append(cmap.encode_engine_speed(1500.0))
+    for _ in range(per_tick):
+        frames.append(unrelated[k % len(unrelated)])
+        k += 1
+    return frames, k
+
+
+def _unrelated_frames() -> list:
+    import can
+
+    from hydrodrive_ros.can import j1939
+
+    return [can.Message(arbitration_id=j1939.make_id(6, pgn, sa), data=bytes(8), is_extended_id=True)
+            for pgn in UNRELATED_PGNS for sa in (0x00, 0x03, 0x0B, 0x17)]
+
+
+TICK_S = 0.01
+
+
+def send_traffic(interface: str, channel: str, seconds: float, unrelated_fps: float, done=None) -> dict:
+    """Send the own traffic plus ``unrelated_fps`` unrelated frames/s for ``seconds`` (or until ``done``)."""
+    import can
+
+    from hydrodrive_ros.can.can_map import CanMap
+
+    bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
+    cmap, unrelated = CanMap(), _unrelated_frames()
+    per_tick = int(unrelated_fps * TICK_S)
+    sent, k, t0 = 0, 0, time.perf_counter()
+    try:
+        while time.perf_counter() - t0 < seconds and not (done is not None and done.is_set()):
+            tick = int((time.perf_counter() - t0) / TICK_S)
+            frames, k = _traffic(cmap, tick, unrelated, k, per_tick)
+            for frame in frames:
+                bus.send(frame)
+            sent += len(frames)
+            time.sleep(max(0.0, t0 + (tick + 1) * TICK_S - time.perf_counter()))
+    finally:
+        bus.shutdown()
+    return {"sent": sent, "seconds": time.perf_counter() - t0}
+
+
+SENDER = """
+import json, sys
+sys.path.insert(0, sys.argv[1])
+from bench.bench_bridge import send_traffic
+print(json.dumps(send_traffic("socketcan", sys.argv[2], float(sys.argv[3]), float(sys.argv[4]))))
+"""
+
+
 def bench_filters(seconds: float, filters: bool, unrelated_fps: float = UNRELATED_FPS, interface: str = "virtual",
                   channel: str | None = None) -> dict:
-    """CPU of an active bridge (reader + executor thread) with or without the CAN map's filters."""
-    import can
+    """CPU of an active bridge with or without the CAN map's filters, under unrelated traffic.
+
+    virtual: the sender is a thread of this process; CPU = the bridge's reader thread + the
+    executor (this) thread. socketcan: the sender is another process; CPU = this whole process.
+    """
+    import subprocess
+
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from hydrodrive_ros.can import j1939
-    from hydrodrive_ros.can.can_map import CanMap
     from hydrodrive_ros.nodes.can_bridge import CanBridgeNode
     from hydrodrive_ros.nodes.managed import bring_up
 
@@ -170,52 +230,43 @@ def bench_filters(seconds: float, filters: bool, unrelated_fps: float = UNRELATE
     bring_up(node)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    sender = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
-    cmap = CanMap()
-    unrelated = [can.Message(arbitration_id=j1939.make_id(6, pgn, sa), data=bytes(8), is_extended_id=True)
-                 for pgn in UNRELATED_PGNS for sa in (0x00, 0x03, 0x0B, 0x17)]
     done = threading.Event()
-    sent = {"own": 0, "unrelated": 0}
-
-    def send() -> None:
-        t0, k, step = time.perf_counter(), 0, 0.01  # 10 ms: 2 encoder rounds per 20 ms, EEC1 every 50 ms
-        while not done.is_set():
-            tick = int((time.perf_counter() - t0) / step)
-            if tick % 2 == 0:
-                for i in range(4):
-                    sender.send(cmap.encode_encoder(i, 7 * tick * (i + 1), 10 * tick, tick // 2))
-                    sent["own"] += 1
-            if tick % 5 == 0:
-                sender.send(cmap.encode_engine_speed(1500.0))
-                sent["own"] += 1
-            for _ in range(int(unrelated_fps * step)):
-                sender.send(unrelated[k % len(unrelated)])
-                k += 1
-                sent["unrelated"] += 1
-            time.sleep(max(0.0, t0 + (tick + 1) * step - time.perf_counter()))
-
-    thread = threading.Thread(target=send, daemon=True)
+    result: dict = {}
+    if interface == "virtual":
+        sender = threading.Thread(target=lambda: result.update(send_traffic(interface, channel, seconds + 1.0,
+                                                                            unrelated_fps, done)), daemon=True)
+        sender.start()
+    else:
+        sender = subprocess.Popen([sys.executable, "-c", SENDER, str(REPO), channel, str(seconds + 1.0),
+                                   str(unrelated_fps)], stdout=subprocess.PIPE, text=True)
     reader = node._reader
-    start, main0, reader0 = time.perf_counter(), time.thread_time(), _thread_cpu_s(reader)
-    thread.start()
+
+    def cpu_now() -> float:
+        if interface == "virtual":
+            return time.thread_time() + _thread_cpu_s(reader)
+        return time.process_time()
+
+    start, cpu0 = time.perf_counter(), cpu_now()
     while time.perf_counter() - start < seconds:
         executor.spin_once(timeout_sec=0.01)
-    cpu = time.thread_time() - main0 + _thread_cpu_s(reader) - reader0
-    elapsed = time.perf_counter() - start
+    cpu, elapsed = cpu_now() - cpu0, time.perf_counter() - start
     done.set()
-    thread.join()
+    if interface == "virtual":
+        sender.join()
+    else:
+        result = json.loads(sender.communicate(timeout=60 + seconds)[0].strip().splitlines()[-1])
     snap = node.stats.snapshot()
     node.destroy_node()
     executor.shutdown()
-    sender.shutdown()
     rclpy.shutdown(context=context)
     where = "virtual bus" if interface == "virtual" else f"{interface} {channel}" + (
         " in the QEMU VM" if os.environ.get("HYDRODRIVE_IN_VM") == "1" else "")
     return {"path": f"{where}, filters {'on' if filters else 'off'}: own traffic + {unrelated_fps:g} unrelated/s",
-            "target_fps": "-", "duration_s": elapsed, "sent": sent["own"] + sent["unrelated"],
+            "target_fps": "-", "duration_s": elapsed, "sent": result["sent"],
             "counted": int(snap["decoded"]), "lost": "-", "frames_per_s": snap["rx_frames"] / elapsed,
             "max_backlog": "-", "ok": "-", "cpu_percent": 100.0 * cpu / elapsed,
-            "received": int(snap["rx_frames"]), "unknown_ids": int(snap["unknown_ids"])}
+            "received": int(snap["rx_frames"]), "unknown_ids": int(snap["unknown_ids"]),
+            "offered_fps": result["sent"] / result["seconds"]}
 
 
 def run(args) -> list[dict]:
