@@ -17,7 +17,7 @@ J1939 ids that are not on the CAN map; CPU = the bridge's reader thread plus its
 (thread CPU clocks; the sender is another thread) over the run, in percent of one core. On the
 python-can virtual bus the filters run in python-can (software). The ``socketcan`` filter rows
 measure the same on a real SocketCAN vcan0, where the kernel applies the filters: on this host's
-vcan0 if it has one, else in the QEMU VM of test/integration/vcan_vm.py (TCG: its CPU is about 15x
+vcan0 if it has one, else in the QEMU VM of test/integration/vcan_vm.py (TCG: its CPU is many times
 slower than the host's, so its percentages compare with each other, not with the host rows); there
 the sender is a separate process and the CPU is the whole bridge process.
 """
