@@ -426,7 +426,7 @@ def test_unconfigured_bridge_is_silent_and_closed(ctx, cmap):
     try:
         assert state_of(r.node) == "unconfigured" and r.node.connection is None
         r.spin(0.3)
-        assert r.frames == [] and r.node.count_subscribers(topics.PUMP_COMMAND) == 0
+        assert r.frames == [] and not any(sub.topic_name == topics.PUMP_COMMAND for sub in r.node.subscriptions)
     finally:
         r.close()
 

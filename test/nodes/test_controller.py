@@ -56,6 +56,11 @@ def active_controller(context, **kwargs) -> ControllerNode:
     return node
 
 
+def publishes_pump_command(node) -> bool:
+    """The node itself has a pump-command publisher (the ROS graph would lag behind a destroyed one)."""
+    return any(pub.topic_name == topics.PUMP_COMMAND for pub in node.publishers)
+
+
 def values(status) -> dict[str, str]:
     return {kv.key: kv.value for kv in status.values}
 
@@ -298,7 +303,7 @@ def test_bad_parameter_fails_configure_and_stays_unconfigured(context):
     try:
         assert node.trigger_configure() == FAILURE and state_of(node) == "unconfigured"
         assert node.configure_error == "encoder_timeout: -1.0 is outside the allowed range (0, 10]"
-        assert node.count_publishers(topics.PUMP_COMMAND) == 0
+        assert not publishes_pump_command(node)
         # fixed at run time (the rclpy way: validated on set, applied after), configure then succeeds
         assert not node.set_parameters([Parameter("encoder_timeout", value=-2.0)])[0].successful
         assert node.set_parameters([Parameter("encoder_timeout", value=0.3)])[0].successful
@@ -468,7 +473,7 @@ def test_every_transition_neutral_on_deactivate_and_reactivation(context):
         rig.setpoint = 1.0
         rig.spin_for(0.5)
         assert state_of(controller) == "unconfigured" and not rig.commands
-        assert controller.count_publishers(topics.PUMP_COMMAND) == 0
+        assert not publishes_pump_command(controller)
         # inactive: inputs received, no pump command, /diagnostics says inactive
         assert controller.trigger_configure() == SUCCESS and state_of(controller) == "inactive"
         rig.spin_until(lambda: any("inactive" in s.message for s in rig.diagnostic("modes")), 3.0, "inactive diag")
@@ -499,7 +504,7 @@ def test_every_transition_neutral_on_deactivate_and_reactivation(context):
         # cleanup from inactive, shutdown from unconfigured
         assert controller.trigger_deactivate() == SUCCESS
         assert controller.trigger_cleanup() == SUCCESS and state_of(controller) == "unconfigured"
-        assert controller.count_publishers(topics.PUMP_COMMAND) == 0
+        assert not publishes_pump_command(controller)
         assert controller.trigger_shutdown() == SUCCESS and state_of(controller) == "finalized"
     finally:
         rig.executor.remove_node(controller)
