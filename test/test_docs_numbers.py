@@ -81,6 +81,8 @@ ALLOWED = {
     "4.5 s": "start of a turn's steady part after a reversal (orchard_rows definition)",
     "2.6 s": "length of that steady window (orchard_rows definition)",
     "1.0 s": "diagnostics_period default",
+    "100 %": "saturated CPU, the upper bound (bringup)",
+    "8000 frames/s": "bridge throughput target (issue 4)",
     "0.72 m": "sensor backlash of wheel 1 (Table 1), rounded",
     "0.31 s": "eq. 1 time constant from Table 1's pole a",
     "0.31 m": "travel in that lag at 1 m/s (0.31 s x 1 m/s, arithmetic)",

@@ -11,10 +11,9 @@ import rclpy
 from rclpy.context import Context
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
-from test_controller import WHEELS, Rig
+from test_controller import WHEELS, Rig, active_controller
 
 from hydrodrive_ros.nodes import topics
-from hydrodrive_ros.nodes.controller import ControllerNode
 
 DOMAIN = 90
 
@@ -23,15 +22,16 @@ DOMAIN = 90
 def rig():
     ctx = Context()
     rclpy.init(context=ctx, domain_id=DOMAIN, signal_handler_options=SignalHandlerOptions.NO)
-    controller = ControllerNode(context=ctx)
+    controller = active_controller(ctx)
     r = Rig(ctx, controller)
     r.cmd_vel_pub = r.node.create_publisher(JointState, topics.CMD_VEL_SETPOINT, topics.COMMANDS_QOS)
     r.cmd_vel = None
     r.node.create_timer(0.1, lambda: r.cmd_vel is not None and r.cmd_vel_pub.publish(
         JointState(name=WHEELS, velocity=[r.cmd_vel] * 4)))
     yield r
-    r.close()
+    r.executor.remove_node(controller)
     controller.destroy_node()
+    r.close()
     rclpy.try_shutdown(context=ctx)
 
 
