@@ -1,17 +1,19 @@
 """On the tractor: can_bridge (SocketCAN) and the controller as managed nodes, driven to active.
 
     ros2 launch hydrodrive_ros vehicle.launch.py [channel:=can0] [interface:=socketcan]
-        [params_file:=/path/to/hydrodrive.yaml] [use_sim_time:=false] [autostart:=true]
+        [params_file:=/path/to/hydrodrive.yaml] [use_sim_time:=false] [autostart:=true] [cmd_vel:=true]
 
 Before any node starts, the params file is checked (exists, readable, YAML, and no node section
 sets a parameter that a launch argument sets): otherwise the launch stops with one line. With
 ``autostart:=true`` (default) each node is configured and, once inactive, activated through its
 lifecycle services; ``autostart:=false`` leaves them unconfigured for an operator
 (``ros2 lifecycle set /can_bridge configure`` ... ``activate``). A failing configure, or
-can_bridge or controller exiting, stops the whole launch with an error.
+can_bridge or controller exiting, stops the whole launch with an error. ``cmd_vel:=true`` (default)
+also starts twist_to_wheels (/cmd_vel in, /odom out); if it exits, /cmd_vel setpoints stop and the
+controller ramps them to zero by its setpoint timeout.
 """
 
-from launch_ros.actions import LifecycleNode
+from launch_ros.actions import LifecycleNode, Node
 from launch_ros.event_handlers import OnStateTransition
 from launch_ros.events.lifecycle import ChangeState
 from launch_ros.substitutions import FindPackageShare
@@ -30,6 +32,7 @@ ARGUMENTS = {  # name: (default, description)
     "channel": ("can0", "CAN channel of can_bridge (can0 on the vehicle)"),
     "use_sim_time": ("false", "can_bridge and controller on /clock"),
     "autostart": ("true", "configure and activate both nodes; false: leave them unconfigured"),
+    "cmd_vel": ("true", "start twist_to_wheels: /cmd_vel in, wheel setpoints and /odom out"),
 }
 
 
@@ -68,6 +71,9 @@ def managed_nodes(context) -> list:
             EmitEvent(event=ChangeState(lifecycle_node_matcher=matches_action(node),
                                         transition_id=Transition.TRANSITION_CONFIGURE)),
         ]
+    if launch_bool("cmd_vel", value["cmd_vel"]):
+        actions.append(Node(package=PACKAGE, executable="twist_to_wheels", name="twist_to_wheels", namespace="",
+                            output="screen", parameters=[params_file, {"use_sim_time": sim_time}]))
     return actions
 
 

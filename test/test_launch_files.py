@@ -243,11 +243,12 @@ def test_all_launch_files_are_installed(installed):
 def _declared(name: str) -> set[str]:
     """Every parameter a node declares (its spec lists), plus rclpy's use_sim_time."""
     from hydrodrive_ros.loop.control_loop import parameter_specs
-    from hydrodrive_ros.nodes import can_bridge, plant_sim
+    from hydrodrive_ros.nodes import can_bridge, plant_sim, twist_to_wheels
     from hydrodrive_ros.nodes.managed import AUTOSTART
 
     specs = {"can_bridge": [s.name for s in can_bridge.SPECS], "plant_sim": [s.name for s in plant_sim.SPECS],
-             "controller": [s.name for s in parameter_specs(None, ["wheel_1"])] + [AUTOSTART.name]}
+             "controller": [s.name for s in parameter_specs(None, ["wheel_1"])] + [AUTOSTART.name],
+             "twist_to_wheels": [s.name for s in twist_to_wheels.SPECS]}
     return {*specs[name], "use_sim_time"}
 
 
@@ -269,15 +270,17 @@ def test_config_yaml_shadows_no_launch_argument():
 
 
 VEHICLE_CASES = [dict(), dict(interface="virtual", channel="can7", use_sim_time="true"),
-                 dict(channel="vcan3", use_sim_time="false", autostart="false")]
+                 dict(channel="vcan3", use_sim_time="false", autostart="false"), dict(cmd_vel="false")]
 
 
 @pytest.mark.parametrize("arguments", VEHICLE_CASES, ids=str)
 def test_vehicle_arguments_reach_their_nodes(load, arguments):
     actions = resolve(load, "vehicle.launch.py", **arguments)
     found = nodes(actions)
+    twist = found.pop("twist_to_wheels", None)
     assert set(found) == {"can_bridge", "controller"}
     assert all(kind(n) == "LifecycleNode" for n in found.values())
+    assert (twist is not None) is (arguments.get("cmd_vel", "true") == "true")
     bridge, controller = own_parameters(found["can_bridge"]), own_parameters(found["controller"])
     sim_time = arguments.get("use_sim_time", "false") == "true"
     assert bridge == {"interface": arguments.get("interface", "socketcan"), "channel": arguments.get("channel", "can0"),
@@ -306,6 +309,8 @@ def test_failed_configure_and_exits_stop_the_launch(load):
         with pytest.raises(LaunchError, match="configure failed"):
             handler.kwargs["entities"][0].kwargs["function"](SimpleNamespace())
     for name, node in nodes(actions).items():
+        if name == "twist_to_wheels":  # not armed: without it /cmd_vel setpoints time out to zero
+            continue
         on_exit = node.kwargs["on_exit"]
         with pytest.raises(LaunchError, match=f"{name} exited \\(code 1\\)"):
             on_exit(SimpleNamespace(returncode=1), SimpleNamespace(is_shutdown=False))
@@ -317,7 +322,8 @@ def test_failed_configure_and_exits_stop_the_launch(load):
 def test_sim_connects_plant_and_bridge_and_carries_sim_time(load, arguments):
     actions = resolve(load, "sim.launch.py", **arguments)
     found = nodes(actions)
-    assert set(found) == {"plant_sim", "can_bridge", "controller"} and kind(found["plant_sim"]) == "Node"
+    assert set(found) == {"plant_sim", "can_bridge", "controller", "twist_to_wheels"}
+    assert kind(found["plant_sim"]) == "Node"
     plant, bridge = own_parameters(found["plant_sim"]), own_parameters(found["can_bridge"])
     channel = arguments.get("channel", "vcan0")
     assert plant["channel"] == bridge["channel"] == channel

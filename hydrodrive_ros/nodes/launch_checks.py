@@ -25,6 +25,7 @@ LAUNCH_PARAMETERS: dict[str, tuple[str, ...]] = {
     "can_bridge": ("interface", "channel", "use_sim_time", "autostart"),
     "controller": ("use_sim_time", "autostart"),
     "plant_sim": ("interface", "channel", "use_sim_time", "publish_clock"),
+    "twist_to_wheels": ("use_sim_time",),
 }
 
 
