@@ -59,6 +59,9 @@ def main(argv: list[str] | None = None) -> int:
         report["benchmarks"][name] = {"title": module.TITLE, "rows": rows,
                                       "wall_s": round(time.perf_counter() - start, 2)}
     args.json.parent.mkdir(parents=True, exist_ok=True)
+    if args.only and args.json.exists():  # keep the other benchmarks' entries (the file is shared)
+        previous = json.loads(args.json.read_text())
+        report["benchmarks"] = {**previous.get("benchmarks", {}), **report["benchmarks"]}
     args.json.write_text(json.dumps(report, indent=2))
     print(f"\nresults written to {args.json}")
     return 0

@@ -51,18 +51,30 @@ class Bound:
 def check(key: str, value: Any, bound: Bound) -> float:
     """Return ``value`` as float or raise ParameterError naming ``key`` and the range."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(f"{key}: expected a number in {bound.describe()}, got {value!r}")
-    if not bound.contains(float(value)):
-        raise ParameterError(f"{key}: {value!r} is outside the allowed range {bound.describe()}")
-    return float(value)
+        raise ParameterError(f"{key}: expected a number in {bound.describe()}, got {_short(value)}")
+    try:
+        number = float(value)
+    except OverflowError:  # an integer with hundreds of digits
+        number = math.inf if value > 0 else -math.inf
+    if not bound.contains(number):
+        raise ParameterError(f"{key}: {_short(value)} is outside the allowed range {bound.describe()}")
+    return number
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    """repr of a value for a one-line message, cut to ``limit`` characters."""
+    if isinstance(value, int) and abs(value) >= 10 ** 30:
+        return f"an integer of {len(str(abs(value)))} digits"
+    text = " ".join(repr(value).split())
+    return text if len(text) <= limit else text[:limit] + "..."
 
 
 def _build(cls, data: Mapping[str, Any], where: str, bounds: Mapping[str, Bound]):
     """Construct dataclass ``cls`` from ``data``, validating every field against ``bounds``."""
     if not isinstance(data, Mapping):
-        raise ParameterError(f"{where}: expected a mapping, got {data!r}")
+        raise ParameterError(f"{where}: expected a mapping, got {_short(data)}")
     names = {f.name for f in fields(cls)}
-    unknown = sorted(set(data) - names)
+    unknown = sorted(str(k) for k in set(data) - names)
     if unknown:
         raise ParameterError(f"{where}.{unknown[0]}: unknown key (known: {', '.join(sorted(names))})")
     values = {}
@@ -218,7 +230,11 @@ class SystemConfig:
 def shared_section(document: Mapping[str, Any]) -> Mapping[str, Any]:
     """The ``/**: ros__parameters:`` section of a ROS 2 params file (or the document itself)."""
     section = document.get("/**", document)
-    return section.get("ros__parameters", section)
+    if isinstance(section, Mapping):
+        section = section.get("ros__parameters", section)
+    if not isinstance(section, Mapping):
+        raise ParameterError(f"'/**: ros__parameters' must be a mapping of parameters, got {_short(section)}")
+    return section
 
 
 def system_from_mapping(data: Mapping[str, Any], where: str = "") -> SystemConfig:
@@ -226,8 +242,10 @@ def system_from_mapping(data: Mapping[str, Any], where: str = "") -> SystemConfi
     prefix = f"{where}:" if where else ""
     sample_time = check(f"{prefix}sample_time", data.get("sample_time"), Bound(0.0, 10.0, open_lo=True))
     names = data.get("wheel_names")
-    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
-        raise ParameterError(f"{prefix}wheel_names: expected a non-empty list of names, got {names!r}")
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) and n for n in names):
+        raise ParameterError(f"{prefix}wheel_names: expected a non-empty list of names, got {_short(names)}")
+    if len(set(names)) != len(names):
+        raise ParameterError(f"{prefix}wheel_names: {_short(names)} names a wheel twice")
     wheels = {}
     for name in names:
         if name not in data:
@@ -246,12 +264,20 @@ def read_yaml(path: str | Path) -> Any:
     """Read a YAML file; a syntax error becomes a ParameterError naming the file."""
     path = Path(path)
     try:
-        with path.open() as fh:
+        with path.open(encoding="utf-8") as fh:
             return yaml.safe_load(fh)
     except FileNotFoundError as exc:
         raise ParameterError(f"{path}: file not found") from exc
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02X} at "
+                             f"offset {exc.start})") from None
+    except OSError as exc:
+        raise ParameterError(f"{path}: cannot read: {exc.strerror}") from exc
     except yaml.YAMLError as exc:
-        raise ParameterError(f"{path}: not valid YAML: {exc}") from exc
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ParameterError(f"{path}: {where}not valid YAML: {' '.join(str(problem).split())}") from None
 
 
 def load_system(path: str | Path = DEFAULT_CONFIG) -> SystemConfig:
@@ -280,7 +306,7 @@ def model_from_mapping(data: Mapping[str, Any], where: str, effect_keys: frozens
     if not isinstance(data, Mapping):
         raise ParameterError(f"{where}: expected a mapping of model parameters")
     base_keys = {f.name for f in fields(WheelParams)}
-    unknown = sorted(set(data) - base_keys - set(effect_keys))
+    unknown = sorted(str(k) for k in set(data) - base_keys - set(effect_keys))
     if unknown:
         raise ParameterError(f"{where}.{unknown[0]}: unknown model key")
     wheel = WheelParams.from_mapping({k: v for k, v in data.items() if k in base_keys}, where)

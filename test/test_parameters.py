@@ -78,3 +78,23 @@ def test_model_file_mapping_round_trip():
     assert model.to_mapping()["deadzone"] == 0.05 and model.to_mapping()["delay"] == 0.1
     with pytest.raises(ParameterError, match=r"m\.wobble: unknown model key"):
         model_from_mapping({"K": 0.16, "a": 0.7, "backlash": 0.6, "wobble": 1}, "m", frozenset())
+
+
+@pytest.mark.parametrize("text,needle", [
+    (b"/**: 5\n", "'/**: ros__parameters' must be a mapping"),
+    (b"/**:\n  ros__parameters:\n", "'/**: ros__parameters' must be a mapping of parameters, got None"),
+    (b"\x80\x81", "not UTF-8 text (byte 0x80 at offset 0)"),
+    (b"@", "line 1, column 1: not valid YAML"),
+    (b"sample_time: 0.1\nwheel_names: [w, w]\nw: {K: 0.1, a: 0.5, backlash: 0.1}\n", "names a wheel twice"),
+    (b"sample_time: 0.1\nwheel_names: [w]\nw: {K: 0.1, a: 0.5, backlash: 0.1, 1: 2, x: 3}\n", "w.1: unknown key"),
+    (b"sample_time: 0.1\nwheel_names: [w]\nw: {K: 1" + b"0" * 400 + b", a: 0.5, backlash: 0.1}\n",
+     "w.K: an integer of 401 digits is outside the allowed range"),
+])
+def test_bad_files_are_one_line_errors(tmp_path, text, needle):
+    """Regressions (fuzz, issue 9): these raised AttributeError, TypeError, OverflowError,
+    UnicodeDecodeError, a multi-line message, or loaded two wheels as one."""
+    path = tmp_path / "config.yaml"
+    path.write_bytes(text)
+    with pytest.raises(ParameterError) as err:
+        load_system(path)
+    assert needle in str(err.value) and "\n" not in str(err.value)

@@ -11,6 +11,7 @@ data in hex after ``#``. Also: remote frames ``123#R`` (optional DLC digit), CAN
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -22,6 +23,8 @@ from hydrodrive_ros.parameters import ParameterError
 
 CAN_ERR_FLAG = 0x20000000
 _ID_MASK = 0x1FFFFFFF
+CAN_MAX_DLEN = 8  # classic CAN data bytes
+CANFD_LENGTHS = frozenset((*range(9), 12, 16, 20, 24, 32, 48, 64))  # the DLC codes of CAN FD
 
 
 def format_line(msg: can.Message, channel: str | None = None) -> str:
@@ -50,6 +53,8 @@ def parse_line(line: str, where: str = "<line>") -> can.Message:
         if not (stamp.startswith("(") and stamp.endswith(")")):
             raise ValueError("timestamp must be in parentheses")
         timestamp = float(stamp[1:-1])
+        if not math.isfinite(timestamp):
+            raise ValueError(f"timestamp {stamp} is not a finite number")
         frame_id, sep, body = frame.partition("#")
         if not sep or not frame_id:
             raise ValueError("expected <id>#<data>")
@@ -64,11 +69,21 @@ def parse_line(line: str, where: str = "<line>") -> can.Message:
         if body.startswith("#"):
             flags = int(body[1], 16)
             data = bytes.fromhex(body[2:])
+            if len(data) not in CANFD_LENGTHS:
+                raise ValueError(f"{len(data)} data bytes: not a CAN FD frame length")
             return can.Message(is_fd=True, bitrate_switch=bool(flags & 1), error_state_indicator=bool(flags & 2),
                                data=data, **kwargs)
-        return can.Message(data=bytes.fromhex(body), **kwargs)
+        data = bytes.fromhex(body)
+        if len(data) > CAN_MAX_DLEN:
+            raise ValueError(f"{len(data)} data bytes in a classic CAN frame (at most {CAN_MAX_DLEN})")
+        return can.Message(data=data, **kwargs)
     except (ValueError, IndexError) as exc:
-        raise ParameterError(f"{where}: not a candump -L line ({exc}): {line.strip()!r}") from exc
+        shown = line.strip() if len(line.strip()) <= 100 else line.strip()[:100] + "..."
+        raise ParameterError(f"{where}: not a candump -L line ({_short(str(exc))}): {shown!r}") from None
+
+
+def _short(text: str, limit: int = 120) -> str:
+    return text if len(text) <= limit else text[:limit] + "..."
 
 
 def read(path: str | Path) -> Iterator[can.Message]:

@@ -11,6 +11,8 @@ the pulses counted over the last sample. Handled: wrap-around of both counters (
 arithmetic), missed frames (the differences just span more time; the alive counter says
 how many frames were missed), and a counter reset (ECU restart, or a gap too long to
 unwrap unambiguously): the history restarts and no speed is given until the next frame.
+A frame of an ECU instant already seen (a replay, or a frozen ECU whose sample time stopped)
+carries no new measurement and gives no speed, so a stuck ECU makes the data go stale.
 """
 
 from __future__ import annotations
@@ -66,7 +68,7 @@ class PulseCounter:
         if dt == 0:
             if dc == 0:
                 self.stats.duplicates += 1
-                return self.speed
+                return None  # nothing new was measured: never re-publish the last speed as fresh
             return self._reset(count, sample_time_ms, alive)  # new count at the same time: a restart
         if dt > self.max_gap_ms or dc * self.pulse_length / (dt / 1000.0) > self.max_speed:
             return self._reset(count, sample_time_ms, alive)

@@ -61,11 +61,15 @@ def looks_like_candump(path: str | Path) -> bool:
 def _collect(path: Path, can_map: CanMap, wheel: int) -> _Frames:
     f = _Frames([], [], [], [], [], [], [], [], {})
     try:
-        handle = path.open()
+        handle = path.open("rb")
     except FileNotFoundError as exc:
         raise LogError(f"{path}: file not found") from exc
     with handle:
-        for number, line in enumerate(handle, start=1):
+        for number, raw in enumerate(handle, start=1):
+            try:
+                line = raw.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                raise LogError(f"{path}: line {number}: not UTF-8 text (byte 0x{raw[exc.start]:02X})") from None
             if not line.strip() or line.lstrip().startswith("#"):
                 continue
             msg = candump.parse_line(line, f"{path}: line {number}")
@@ -92,6 +96,48 @@ def _collect(path: Path, can_map: CanMap, wheel: int) -> _Frames:
             else:
                 f.other += 1
     return f
+
+
+def _in_time_order(f: _Frames) -> None:
+    """Sort each frame series by bus time (stable): a reordered log reads as the bus carried it."""
+    for t, *series in ((f.cmd_t, f.cmd_u, f.cmd_line), (f.enc_t, f.enc_count, f.enc_ms), (f.eng_t, f.eng_rpm)):
+        order = sorted(range(len(t)), key=t.__getitem__)
+        for values in (t, *series):
+            values[:] = [values[i] for i in order]
+
+
+def _out_of_sequence(ms: list[int], span: int) -> list[int]:
+    """Indices of encoder frames whose ECU sample time does not fit between their neighbours'
+    (a corrupted or moved timestamp): stepping through such a frame spans one more counter wrap
+    than stepping over it, or, at either end of the log, both neighbours lie before it."""
+    def step(a: int, b: int) -> int:
+        return (ms[b] - ms[a]) % span
+
+    bad, n, half = [], len(ms), span // 2
+    for i in range(n):
+        if 0 < i < n - 1:
+            a, b = i - 1, i + 1
+            if a in bad:
+                a = max((j for j in range(i) if j not in bad), default=None)
+                if a is None:
+                    continue
+            if step(a, i) + step(i, b) != step(a, b):
+                bad.append(i)
+        elif n >= 3:
+            others = (1, 2) if i == 0 else (n - 2, n - 3)
+            if all((step(i, j) if i == 0 else step(j, i)) > half for j in others):
+                bad.append(i)
+    return bad
+
+
+def _drop_out_of_sequence(f: _Frames, span: int) -> list[str]:
+    bad = set(_out_of_sequence(f.enc_ms, span))
+    if not bad:
+        return []
+    for values in (f.enc_t, f.enc_count, f.enc_ms):
+        values[:] = [v for i, v in enumerate(values) if i not in bad]
+    return [f"{len(bad)} encoder frame(s) out of sequence (sample time does not fit the frames around them): "
+            "not used"]
 
 
 def _unwrap(values: np.ndarray, span: int) -> np.ndarray:
@@ -130,6 +176,8 @@ def read_log(path: str | Path, *, wheel: int = 0, encoder: EncoderParams | None 
         raise LogError(f"{path}: no EEC1 engine speed frames: column 'engine_rpm' missing")
     count_span = can_map.counter_span("encoder", can_map.config.pulse_count_signal)
     time_span = can_map.counter_span("encoder", can_map.config.sample_time_signal)
+    _in_time_order(f)
+    sequence_notes = _drop_out_of_sequence(f, time_span)
     counts = _unwrap(np.asarray(f.enc_count), count_span)
     ecu_ms = _unwrap(np.asarray(f.enc_ms), time_span)
     # Everything on the pump ECU's clock: the bus timestamps are wall time, which a simulation
@@ -182,7 +230,7 @@ def read_log(path: str | Path, *, wheel: int = 0, encoder: EncoderParams | None 
     for k in np.flatnonzero(~np.isfinite(u)):
         invalid_reason[k] = invalid_reason[k] or "no valid pump command"
     invalid = invalid_reason != ""
-    notes = [f"{n} frame(s) dropped: {key}" for key, n in sorted(f.dropped.items())]
+    notes = [f"{n} frame(s) dropped: {key}" for key, n in sorted(f.dropped.items())] + sequence_notes
     reasons = sorted(set(invalid_reason[invalid]))
     t = np.round(t_cmd, 4)  # s of pump ECU time
     columns = {"t": t, "u": np.nan_to_num(u), "engine_rpm": np.nan_to_num(rpm), "y": np.nan_to_num(y)}

@@ -1,11 +1,13 @@
 """CSV logs: one row per 0.1 s sample, header row with t, u, engine_rpm, y (optional v_ref).
 
-Extra columns are ignored. Errors name the file, the line (1 = header) and the column.
+Extra columns are ignored. Errors name the file, the line (1 = header) and the column; a row with
+more or fewer cells than the header, a file that is not UTF-8 and a malformed CSV row are errors.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -14,41 +16,68 @@ import numpy as np
 from hydrodrive_ros.data.log_table import OPTIONAL, REQUIRED, LogError, LogTable, build_table
 
 
-def read_columns(path: str | Path, required: Sequence[str], optional: Sequence[str] = ()) -> tuple[
-        dict[str, np.ndarray], list[int]]:
-    """Read the named numeric columns of a CSV file; returns (columns, line number of each row)."""
-    path = Path(path)
+def _text(path: Path) -> str:
+    """The file as UTF-8 text (a byte-order mark is allowed); LogError naming the line otherwise."""
     try:
-        handle = path.open(newline="")
+        data = path.read_bytes()
     except FileNotFoundError as exc:
         raise LogError(f"{path}: file not found") from exc
     except IsADirectoryError as exc:
         raise LogError(f"{path}: is a directory, not a CSV file") from exc
-    with handle:
-        reader = csv.reader(handle)
-        header = next(reader, None)
-        if header is None:
-            raise LogError(f"{path}: empty file (expected a header row with {', '.join(required)})")
-        names = [h.strip() for h in header]
-        for name in required:
-            if name not in names:
-                raise LogError(f"{path}: line 1: missing column '{name}' (required: {', '.join(required)})")
-        index = {name: names.index(name) for name in (*required, *optional) if name in names}
-        values: dict[str, list[float]] = {name: [] for name in index}
-        lines: list[int] = []
-        for row in reader:
-            line = reader.line_num
-            if not row or all(not cell.strip() for cell in row):
-                continue
-            for name, col in index.items():
-                if col >= len(row):
-                    raise LogError(f"{path}: line {line}: column '{name}': missing value")
-                cell = row[col].strip()
-                try:
-                    values[name].append(float(cell))
-                except ValueError as exc:
-                    raise LogError(f"{path}: line {line}: column '{name}': {cell!r} is not a number") from exc
-            lines.append(line)
+    except OSError as exc:
+        raise LogError(f"{path}: cannot read: {exc.strerror}") from exc
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise LogError(f"{path}: line {line}: not UTF-8 text (byte 0x{data[exc.start]:02X})") from None
+
+
+def read_columns(path: str | Path, required: Sequence[str], optional: Sequence[str] = ()) -> tuple[
+        dict[str, np.ndarray], list[int]]:
+    """Read the named numeric columns of a CSV file; returns (columns, line number of each row).
+
+    Every row must have as many cells as the header: a cell missing or added in the middle of a
+    row would shift the columns after it.
+    """
+    path = Path(path)
+    reader = csv.reader(io.StringIO(_text(path), newline=""))
+    try:
+        return _read_rows(path, reader, required, optional)
+    except csv.Error as exc:
+        raise LogError(f"{path}: line {reader.line_num}: not a CSV row ({exc})") from None
+
+
+def _read_rows(path: Path, reader, required: Sequence[str], optional: Sequence[str]) -> tuple[
+        dict[str, np.ndarray], list[int]]:
+    header = next(reader, None)
+    if header is None:
+        raise LogError(f"{path}: empty file (expected a header row with {', '.join(required)})")
+    names = [h.strip() for h in header]
+    for name in required:
+        if name not in names:
+            raise LogError(f"{path}: line 1: missing column '{name}' (required: {', '.join(required)})")
+    twice = sorted({n for n in names if n and names.count(n) > 1})
+    if twice:
+        raise LogError(f"{path}: line 1: column '{twice[0]}' appears twice in the header")
+    index = {name: names.index(name) for name in (*required, *optional) if name in names}
+    values: dict[str, list[float]] = {name: [] for name in index}
+    lines: list[int] = []
+    for row in reader:
+        line = reader.line_num
+        if not row or all(not cell.strip() for cell in row):
+            continue
+        if len(row) != len(names):
+            raise LogError(f"{path}: line {line}: {len(row)} cells, the header has {len(names)} "
+                           "(a missing or extra cell would shift the columns)")
+        for name, col in index.items():
+            cell = row[col].strip()
+            try:
+                values[name].append(float(cell))
+            except ValueError:
+                shown = cell if len(cell) <= 40 else cell[:40] + "..."
+                raise LogError(f"{path}: line {line}: column '{name}': {shown!r} is not a number") from None
+        lines.append(line)
     return {name: np.asarray(v, dtype=float) for name, v in values.items()}, lines
 
 

@@ -58,7 +58,7 @@ def _series(path: Path, wheel: str) -> dict[str, list]:
         reader = Reader(path)
         reader.open()
     except Exception as exc:  # rosbags raises its own error types for broken bags
-        raise LogError(f"{path}: not a readable rosbag2 directory: {exc}") from exc
+        raise LogError(f"{path}: not a readable rosbag2 directory: {_one_line(exc)}") from None
     try:
         wanted = {PUMP_COMMAND, MEASURED_SPEED, ENGINE_SPEED}
         connections = [c for c in reader.connections if c.topic in wanted]
@@ -69,8 +69,7 @@ def _series(path: Path, wheel: str) -> dict[str, list]:
         for topic, column in ((PUMP_COMMAND, "u"), (MEASURED_SPEED, "y"), (ENGINE_SPEED, "engine_rpm")):
             if topic not in found:
                 raise LogError(f"{path}: missing column '{column}': topic {topic} is not in the bag")
-        for connection, stamp, raw in reader.messages(connections=connections):
-            msg = store.deserialize_cdr(raw, connection.msgtype)
+        for connection, stamp, msg in _messages(path, reader, store, connections):
             t = stamp * 1e-9
             if connection.topic == ENGINE_SPEED:
                 out["eng_t"].append(t)
@@ -91,6 +90,26 @@ def _series(path: Path, wheel: str) -> dict[str, list]:
     return out
 
 
+def _one_line(exc: BaseException, limit: int = 200) -> str:
+    """An exception's text on one line (rosbags and YAML errors span several), cut to ``limit``."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def _messages(path: Path, reader, store, connections):
+    """(connection, stamp ns, message) in bag order; a broken database or message is a LogError
+    naming the message number (the row of the table is the command message, see read_log)."""
+    number = 1  # the message being read
+    try:
+        for connection, stamp, raw in reader.messages(connections=connections):
+            yield connection, stamp, store.deserialize_cdr(raw, connection.msgtype)
+            number += 1
+    except LogError:
+        raise
+    except Exception as exc:  # sqlite / mcap / CDR errors of a truncated or corrupted bag
+        raise LogError(f"{path}: message {number} of the bag cannot be read: {_one_line(exc)}") from None
+
+
 def _latest(times: np.ndarray, values: np.ndarray, at: np.ndarray, stale: float) -> np.ndarray:
     j = np.searchsorted(times, at + 1e-9, side="right") - 1
     ok = (j >= 0) & (at - times[np.maximum(j, 0)] <= stale)
@@ -108,6 +127,8 @@ def read_log(path: str | Path, *, wheel: str = "wheel_1", min_duration: float = 
         raise LogError(f"{path}: missing column 'u': no {PUMP_COMMAND} message names {wheel!r}")
     if not s["meas_t"]:
         raise LogError(f"{path}: missing column 'y': no {MEASURED_SPEED} message names {wheel!r}")
+    if not s["eng_t"]:
+        raise LogError(f"{path}: missing column 'engine_rpm': no {ENGINE_SPEED} message in the bag")
     t_cmd = np.asarray(s["cmd_t"])
     u = np.asarray(s["cmd_u"])
     y = _latest(np.asarray(s["meas_t"]), np.asarray(s["meas_y"]), t_cmd, STALE_MEASUREMENT_S)

@@ -68,13 +68,34 @@ class Spec:
         return d
 
     def check(self, value: Any) -> str | None:
-        """None if ``value`` is allowed, else the reason (names the parameter and the range)."""
+        """None if ``value`` is allowed, else the reason (names the parameter and the range).
+
+        The type must be the default's (rclpy refuses other types of a declared parameter too;
+        this holds without relying on it): bool, int, float (finite), str, or a list of them.
+        """
+        if not self._type_ok(value):
+            return f"{self.name}: {value!r} is a {type(value).__name__}, expected a {self.type_name}"
         if self.choices and value not in self.choices:
             return f"{self.name}: {value!r} is not {self.allowed()}"
         if self.lo is not None and not isinstance(value, (bool, str, list, tuple)):
             if not (self.lo <= value <= self.hi) or (isinstance(value, float) and math.isnan(value)):
                 return f"{self.name}: {value!r} is outside the allowed range {self.allowed()}"
         return None
+
+    def _type_ok(self, value: Any) -> bool:
+        default = self.default
+        if isinstance(default, Parameter.Type):
+            kinds = {Parameter.Type.DOUBLE_ARRAY: (float, int), Parameter.Type.INTEGER_ARRAY: (int,),
+                     Parameter.Type.STRING_ARRAY: (str,)}.get(default)
+            return kinds is None or (isinstance(value, (list, tuple)) and all(
+                isinstance(v, kinds) and not isinstance(v, bool) for v in value))
+        if isinstance(default, bool) or isinstance(value, bool):
+            return isinstance(default, bool) and isinstance(value, bool)
+        if isinstance(default, float):
+            return isinstance(value, float) or (isinstance(value, int) and self.lo is not None)
+        if isinstance(default, (list, tuple)):
+            return isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value)
+        return isinstance(value, type(default))
 
 
 def declare(node: Node, specs: Iterable[Spec]) -> dict[str, Any]:

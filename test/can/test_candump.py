@@ -54,3 +54,15 @@ def test_malformed_line_names_file_and_line(tmp_path):
         list(read(path))
     with pytest.raises(ParameterError, match="timestamp"):
         parse_line("1.0 can0 123#00")
+
+
+@pytest.mark.parametrize("line,why", [
+    ("(nan) vcan0 18FF1020#0000", "not a finite number"),
+    ("(inf) vcan0 18FF1020#0000", "not a finite number"),
+    ("(1.0) vcan0 123#000000000000000000", "9 data bytes in a classic CAN frame"),
+    ("(1.0) vcan0 123##0" + "00" * 10, "10 data bytes: not a CAN FD frame length"),
+])
+def test_lines_that_parse_but_are_no_frame_are_refused(line, why):
+    """Regression (fuzz, issue 9): NaN/inf timestamps and over-long payloads were accepted."""
+    with pytest.raises(ParameterError, match=why):
+        parse_line(line, "bus.log:7")

@@ -63,7 +63,7 @@ def test_long_gap_is_a_reset_and_duplicates_are_ignored():
     counter = PulseCounter(PULSE, window=0.0, max_gap=1.0)
     counter.update(0, 0, 0)
     assert counter.update(10, 20, 1) is not None
-    assert counter.update(10, 20, 1) == counter.speed  # same frame again
+    assert counter.update(10, 20, 1) is None  # same frame again: nothing new measured
     assert counter.stats.duplicates == 1
     assert counter.update(20, 5000, 2) is None  # 5 s of ECU time: wraps cannot be trusted
     assert counter.stats.resets == 1
@@ -72,3 +72,14 @@ def test_long_gap_is_a_reset_and_duplicates_are_ignored():
 def test_standstill_is_zero_not_none():
     counter = PulseCounter(PULSE)
     assert feed(counter, 7, 0, 0, 5) == 0.0
+
+
+def test_frozen_ecu_gives_no_speed_so_the_data_goes_stale():
+    """Regression (fuzz, issue 9): a replayed frame or an ECU whose sample time stopped (plant_sim's
+    encoder_mode "frozen": alive counter still running) re-published the last speed as a fresh one."""
+    counter = PulseCounter(PULSE, window=0.1)
+    moving = feed(counter, 0, 0, 20, 10)
+    assert moving == pytest.approx(20 * PULSE / 0.02)
+    assert [counter.update(180, 180, (10 + k) % 16) for k in range(30)] == [None] * 30
+    assert counter.stats.duplicates == 30
+    assert counter.update(200, 200, 8) == pytest.approx(20 * PULSE / 0.02)  # the ECU runs again

@@ -72,3 +72,48 @@ def test_workflow_names_the_hidden_deadzone_on_the_bus_log(deadzone_bus_log, whe
     assert data["effects"][0]["parameters_final"]["deadzone"] == pytest.approx(0.08, rel=0.3)
     assert data["final"]["fit_percent"] > data["baseline"]["fit_percent"] + 5
     assert "missing effect: deadzone" in capsys.readouterr().out
+
+
+@pytest.fixture(scope="module")
+def short_bus_log(tmp_path_factory, wheel1):
+    t, u, rpm = excitation_for(25.0)
+    path = tmp_path_factory.mktemp("short") / "bus.log"
+    write_bus_log(path, u, rpm, wheel1, seed=3)
+    return path, read_log(path, min_duration=5.0)
+
+
+@pytest.mark.parametrize("stamp", ["(0.000000)", "(1700000001.000000)", "(1800000000.000000)"])
+def test_an_encoder_frame_with_a_wrong_timestamp_is_left_out(short_bus_log, tmp_path, stamp):
+    """Regression (fuzz, issue 9): one encoder line with a corrupted bus timestamp clamped the ECU
+    clock mapping (half the log silently lost) or shifted everything after it by 131 s."""
+    path, reference = short_bus_log
+    lines = path.read_text().splitlines()
+    k = [i for i, line in enumerate(lines) if " 18FF1020#" in line][600]
+    lines[k] = stamp + lines[k][lines[k].index(")") + 1:]
+    moved = tmp_path / "moved.log"
+    moved.write_text("\n".join(lines) + "\n")
+    table = read_log(moved, min_duration=5.0)
+    assert len(table) == len(reference) and table.parts == reference.parts
+    np.testing.assert_allclose(table.y, reference.y, atol=0.05)
+    assert "1 encoder frame(s) out of sequence" in " ".join(table.notes)
+
+
+def test_reordered_lines_read_as_the_bus_carried_them(short_bus_log, tmp_path):
+    path, reference = short_bus_log
+    lines = path.read_text().splitlines()
+    lines[300:340] = lines[320:340] + lines[300:320]  # two blocks of frames swapped
+    swapped = tmp_path / "swapped.log"
+    swapped.write_text("\n".join(lines) + "\n")
+    table = read_log(swapped, min_duration=5.0)
+    np.testing.assert_array_equal(table.u, reference.u)
+    np.testing.assert_allclose(table.y, reference.y)
+
+
+def test_non_utf8_line_is_a_one_line_error(short_bus_log, tmp_path):
+    path, _ = short_bus_log
+    data = path.read_bytes().splitlines(keepends=True)
+    data[41] = b"\xff" + data[41]
+    bad = tmp_path / "bad.log"
+    bad.write_bytes(b"".join(data))
+    with pytest.raises(LogError, match=r"bad.log: line 42: not UTF-8 text \(byte 0xFF\)"):
+        read_log(bad, min_duration=5.0)

@@ -52,3 +52,54 @@ def test_missing_rosbags_is_a_one_line_error(tmp_path, monkeypatch):
         monkeypatch.setitem(sys.modules, name, None)  # as on a vehicle PC without it
     with pytest.raises(LogError, match="needs the 'rosbags' package"):
         rosbag_log.write_bag(tmp_path / "bag", [0.0], [0.0], [0.0], [745.0])
+
+
+@pytest.fixture
+def small_bag(tmp_path):
+    t, u, rpm = excitation_for(20.0)
+    bag = tmp_path / "bag"
+    rosbag_log.write_bag(bag, t, u, np.abs(u) * 0.5, rpm)
+    return bag
+
+
+def _one_line_error(bag, needle):
+    with pytest.raises(LogError) as err:
+        rosbag_log.read_log(bag, min_duration=5.0)
+    text = str(err.value)
+    assert needle in text and "\n" not in text and str(bag) in text, text
+
+
+def test_truncated_database_is_a_one_line_error(small_bag):
+    """Regressions (fuzz, issue 9): a truncated or corrupted bag raised sqlite/CDR exceptions as a
+    traceback, a broken metadata.yaml a multi-line message, a bag without engine speed IndexError."""
+    db = next(p for p in small_bag.iterdir() if p.suffix == ".db3")
+    data = db.read_bytes()
+    db.write_bytes(data[: len(data) // 2])
+    with pytest.raises(LogError) as err:
+        rosbag_log.read_log(small_bag, min_duration=5.0)
+    assert "\n" not in str(err.value) and str(small_bag) in str(err.value)
+
+
+def test_corrupted_message_names_its_number(small_bag):
+    import sqlite3
+
+    db = next(p for p in small_bag.iterdir() if p.suffix == ".db3")
+    with sqlite3.connect(db) as con:
+        con.execute("UPDATE messages SET data = X'0001000000000001FFFFFF7F' WHERE id = 7")
+    _one_line_error(small_bag, "message 7 of the bag cannot be read")
+
+
+def test_broken_metadata_is_one_line(small_bag):
+    meta = small_bag / "metadata.yaml"
+    meta.write_text("{" + meta.read_text())
+    _one_line_error(small_bag, "not a readable rosbag2 directory")
+
+
+def test_bag_without_engine_speed_names_the_column(small_bag):
+    import sqlite3
+
+    db = next(p for p in small_bag.iterdir() if p.suffix == ".db3")
+    with sqlite3.connect(db) as con:
+        (topic,) = con.execute("SELECT id FROM topics WHERE name = '/hydrodrive/engine_speed'").fetchone()
+        con.execute("DELETE FROM messages WHERE topic_id = ?", (topic,))
+    _one_line_error(small_bag, "missing column 'engine_rpm'")
