@@ -13,7 +13,8 @@ def test_quick_run_reports_both_throughputs_and_the_ratio():
     assert row["lfilter_s"] > 0 and row["plant_s"] > 0
     throughput_ratio = row["lfilter_wsteps_per_s"] / row["plant_wsteps_per_s"]
     assert abs(row["ratio"] - throughput_ratio) <= 0.01 * throughput_ratio + 0.01
-    assert isinstance(row["met"], bool)
+    assert row["met"] is (row["ratio"] <= bench_plant.TARGET_RATIO)  # the verdict follows the measured ratio
+    assert row["ratio_cpu"] > 0
 
 
 def test_baseline_is_eq1_per_pole():

@@ -12,7 +12,9 @@ def test_analyze_writes_json_and_pngs(tmp_path, capsys):
     data = json.loads(out.read_text())
     for key in ("margin_gain", "limit_cycle_rad_s", "bode", "describing_function", "closed_loop"):
         assert key in data
-    assert 1.4 <= data["margin_gain"] <= 2.2 and 1.5 <= data["limit_cycle_rad_s"] <= 3.2
+    # the --quick search (0.1 grid, one realisation): margin and limit cycle as test_margin.py pins them
+    assert data["margin_gain"] == pytest.approx(1.9, abs=0.05)
+    assert data["limit_cycle_rad_s"] == pytest.approx(2.68, abs=0.1)
     assert set(data["bode"]) >= {"omega_rad_s", "gain_db", "phase_deg"}
     for variant in ("stiff", "soft", "three_mode"):
         assert set(data["closed_loop"][variant]) >= {"iae_m", "sign_changes", "limit_cycle"}

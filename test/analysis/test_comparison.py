@@ -8,11 +8,19 @@ def figures(system):
     return compare(system.wheels["wheel_1"], system.control, encoder=system.encoder).figures()
 
 
+# IAE (m) of the true speed over both profiles at 745 rpm, seed 3, as measured; 2 % is less than
+# the spread over noise seeds (three-mode 7.41-7.72 m over seeds 1-5), so a change of the controller
+# or the plant that moves a variant's IAE by more than that fails.
+MEASURED_IAE_M = {"stiff": 8.459, "soft": 8.536, "three_mode": 7.408}
+
+
 def test_all_variants_and_profiles(figures):
     assert set(figures) == {"stiff", "soft", "three_mode"}
-    for row in figures.values():
+    for variant, row in figures.items():
         assert set(row["profiles"]) == set(PROFILES)
-        assert row["iae_m"] > 0 and isinstance(row["limit_cycle"], bool)
+        assert row["iae_m"] == pytest.approx(MEASURED_IAE_M[variant], rel=0.02)
+        assert row["iae_m"] == pytest.approx(sum(p["iae_m"] for p in row["profiles"].values()), abs=1e-3)
+        assert row["limit_cycle"] is False  # no variant cycles on the paper's profiles at the published gains
 
 
 def test_three_mode_reverses_only_when_the_setpoint_does(figures):

@@ -11,12 +11,23 @@ def margin(system):
                          levels=(0.1,), realisations=1, encoder=system.encoder)
 
 
-def test_margin_gain_reproduces_the_paper(margin):
-    assert margin.margin_gain is not None and 1.4 <= margin.margin_gain <= 2.2  # paper: about 1.8
+# What is reproduced (paper, Fig. 4 / section 3): with the 0.72 m backlash the loop starts to
+# oscillate at about 1.8 times the published integral gain (the linear loop without backlash: 3.11
+# times, test below), in a limit cycle of about 2 rad/s. Measured here (seeded, 0.1 grid, hold level
+# 0.1): margin 1.9 (paper 1.8, one grid step above), limit cycle 2.66 rad/s (paper 2.0: 33 % faster).
+# Pinned so that a change of the plant, the observer or the search that moves the margin by one grid
+# step (0.1) or the frequency by more than 0.1 rad/s fails.
+MEASURED_MARGIN = 1.9
+MEASURED_LIMIT_CYCLE_RAD_S = 2.658
 
 
-def test_limit_cycle_frequency_reproduces_the_paper(margin):
-    assert 1.5 <= margin.limit_cycle_rad_s <= 3.2  # paper: 2.0 rad/s
+def test_margin_gain_is_the_measured_one_near_the_papers_1_8(margin):
+    assert margin.margin_gain == pytest.approx(MEASURED_MARGIN, abs=0.05)
+    assert abs(margin.margin_gain - 1.8) <= 0.1 + 1e-9  # within one grid step of the paper
+
+
+def test_limit_cycle_frequency_is_the_measured_one_near_the_papers_2_rad_s(margin):
+    assert margin.limit_cycle_rad_s == pytest.approx(MEASURED_LIMIT_CYCLE_RAD_S, abs=0.1)
 
 
 def test_backlash_oscillates_below_the_linear_limit(margin):
