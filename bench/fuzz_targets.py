@@ -484,7 +484,7 @@ def check_csv_log(ops: list[tuple]) -> None:
     used = parts_mask(table)
     for row in zip(table.t[used], table.u[used], table.engine_rpm[used], table.y[used], strict=True):
         t, _, rpm, y = (float(x) for x in row)
-        candidates = {round(t / 0.1), round(rpm - 1000.0), round((y - 3.0) * 1000.0)}
+        candidates = {round(x) for x in (t / 0.1, rpm - 1000.0, (y - 3.0) * 1000.0) if abs(x) < 1e12}
         if any(0 <= k < CSV_ROWS and k not in edited_rows and tuple(map(float, row)) == _csv_row(k)
                for k in candidates) or candidates & edited_rows:
             continue

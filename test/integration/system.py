@@ -799,6 +799,11 @@ class Scenario:
 
     def finish(self, failed: bool) -> None:
         self.cpu_note()
+        # every run's measured numbers (passed or failed): collected by collect_notes.py
+        summary = ARTIFACTS / "summary"
+        summary.mkdir(parents=True, exist_ok=True)
+        (summary / f"{self.name}.txt").write_text(
+            f"outcome: {'failed' if failed else 'passed'}\nin_vm: {vcan_vm.in_vm()}\n" + "\n".join(self.notes) + "\n")
         if failed:
             shutil.rmtree(self.keep, ignore_errors=True)
             self.keep.mkdir(parents=True, exist_ok=True)

@@ -14,6 +14,7 @@ duration / VM_TIME_SCALE of wall time).
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Iterator
 
 import numpy as np
@@ -34,7 +35,7 @@ ENGINE_RPM = 1500.0  # headroom above the profile's 2 m/s (K omega = 4 m/s); as 
 IAE_TOLERANCE = 0.25  # relative to the core simulation of the same profile
 STARTUP_S = 60.0  # harness wait for the processes to come up (scaled)
 PLAYER_HZ = 20.0  # setpoint messages per second (the controller samples at 10 Hz)
-VM_TIME_SCALE = 0.5  # sim-s per wall-s in the emulated VM
+VM_TIME_SCALE = float(os.environ.get("HYDRODRIVE_VM_TIME_SCALE", "0.5"))  # sim-s per wall-s in the emulated VM
 
 
 def sim_time() -> bool:
