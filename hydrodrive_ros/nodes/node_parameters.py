@@ -87,7 +87,7 @@ class Spec:
         if isinstance(default, Parameter.Type):
             kinds = {Parameter.Type.DOUBLE_ARRAY: (float, int), Parameter.Type.INTEGER_ARRAY: (int,),
                      Parameter.Type.STRING_ARRAY: (str,)}.get(default)
-            return kinds is None or (isinstance(value, (list, tuple)) and all(
+            return kinds is None or value is None or (isinstance(value, (list, tuple)) and all(
                 isinstance(v, kinds) and not isinstance(v, bool) for v in value))
         if isinstance(default, bool) or isinstance(value, bool):
             return isinstance(default, bool) and isinstance(value, bool)
