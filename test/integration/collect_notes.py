@@ -23,6 +23,26 @@ OUTCOME = re.compile(r"(test_vcan_\w+\.py)::(\w+) (PASSED|FAILED|SKIPPED|ERROR)"
 SUMMARY = re.compile(r"^FAILED test/integration/(test_vcan_\w+\.py)::(\w+)", re.M)
 
 
+MEASURED = (  # (key, pattern): numbers of the notes the docs quote
+    ("loop_live_s", re.compile(r"loop live ([\d.]+) s")),
+    ("ramp_start_s", re.compile(r"setpoints stopped: ramp starts ([\d.]+) s")),
+    ("ramp_zero_s", re.compile(r"reaches 0 at ([\d.]+) s after the last setpoint")),
+    ("flood_received_percent", re.compile(r"flood: can_bridge received \d+ of about \d+ frames on the bus \((\d+) %")),
+    ("neutral_on_bus_s", re.compile(r"neutral frames on the bus ([\d.]+) s after")),
+    ("neutral_tick_s", re.compile(r"controller's neutral tick ([\d.]+) s after")),
+    ("bridge_neutral_s", re.compile(r"bridge neutral ([\d.]+) s after the last command frame")),
+    ("resumed_s", re.compile(r"control resumed ([\d.]+) s")),
+)
+
+
+def measured(notes: list[str]) -> dict[str, list[float]]:
+    out: dict[str, list[float]] = {}
+    for note in notes:
+        for key, pattern in MEASURED:
+            out.setdefault(key, []).extend(float(x) for x in pattern.findall(note))
+    return {k: v for k, v in out.items() if v}
+
+
 def parse_notes(lines: list[str]) -> dict:
     out: dict = {"notes": [], "cpu": {}}
     for line in lines:
@@ -36,6 +56,7 @@ def parse_notes(lines: list[str]) -> dict:
                           for p, s, pc in PROC.findall(m[2])}
         elif line.strip():
             out["notes"].append(line.strip())
+    out["measured"] = measured(out["notes"])
     return out
 
 
@@ -55,6 +76,8 @@ def collect(log: Path | None) -> dict:
         for _, name in SUMMARY.findall(text):
             if name not in tests and timed_out:
                 tests[name] = {"outcome": "not finished (guest killed at its timeout)", "notes": [], "cpu": {}}
+        named = {name for _, name, _ in OUTCOME.findall(text)} | {name for _, name in SUMMARY.findall(text)}
+        tests = {name: entry for name, entry in tests.items() if name in named}  # this run's tests only
     return tests
 
 
