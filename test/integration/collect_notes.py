@@ -52,7 +52,7 @@ def parse_notes(lines: list[str]) -> dict:
             out["in_vm"] = line.endswith("True")
         elif m := CPU.match(line):
             out["wall_s"] = int(m[1])
-            out["cpu"] = {p.strip(): {"cpu_s": int(s), "percent_of_one_cpu": int(pc)}
+            out["cpu"] = {p.strip().replace(" ", "_"): {"cpu_s": int(s), "percent_of_one_cpu": int(pc)}
                           for p, s, pc in PROC.findall(m[2])}
         elif line.strip():
             out["notes"].append(line.strip())
