@@ -57,7 +57,7 @@ class Target:
     strategy: Callable[[], st.SearchStrategy]
     check: Callable[[Any], None]
 
-    def _prop(self, max_examples: int, counter: list[int] | None = None):
+    def _prop(self, max_examples: int, counter: list[int] | None = None, derandomize: bool = False):
         def prop(value):
             if counter is not None:
                 counter[0] += 1
@@ -66,12 +66,13 @@ class Target:
         prop.__name__ = f"fuzz_{self.name}"
         checks = [HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much,
                   HealthCheck.large_base_example]
-        return settings(max_examples=max_examples, deadline=None, database=None,
+        return settings(max_examples=max_examples, deadline=None, database=None, derandomize=derandomize,
                         suppress_health_check=checks)(given(self.strategy())(prop))
 
     def test(self, max_examples: int = 100):
-        """A pytest test function running this target with ``max_examples`` inputs."""
-        prop = self._prop(max_examples)
+        """A pytest test function running this target with ``max_examples`` inputs, the same ones
+        every run (derandomized: the suite does not flake; the benchmark explores at random)."""
+        prop = self._prop(max_examples, derandomize=True)
 
         def test():
             prop()
