@@ -14,7 +14,7 @@ from bench.fuzz_targets import TARGETS
 
 TITLE = "fuzzing campaign (hypothesis): inputs tried, wall time, crashes per decoder"
 # examples per target: more for the cheap ones; the log readers write and read a file per input
-BUDGET = {"can_decode": 50_000, "bridge_encoder_stream": 5_000, "pump_ecu_stream": 5_000,
+BUDGET = {"can_decode": 50_000, "bridge_encoder_stream": 5_000, "pump_ecu_stream": 5_000, "command_sender": 5_000,
           "candump_line": 30_000, "csv_log": 3_000, "candump_log": 1_000, "rosbag_log": 600,
           "parameter_yaml": 3_000, "param_set": 20_000}
 SEED = 9

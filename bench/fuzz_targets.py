@@ -12,6 +12,7 @@ Targets:
 * ``bridge_encoder_stream``: a plausible encoder stream of one wheel with bursts of corrupted
   frames (bad checksum, wrong length, FD length, replayed or garbage frames with a valid
   checksum) through decode -> PulseCounter, as can_bridge's receive path does;
+* ``command_sender``: any command vector (NaN, inf, huge) into can_bridge's CommandSender;
 * ``pump_ecu_stream``: command frames with right and wrong alive counters / checksums / lengths
   / both solenoids into the pump ECU of ``TractorSim`` (plant_sim's core);
 * ``candump_line``: random and near-valid text into ``candump.parse_line``;
@@ -303,6 +304,31 @@ def check_pump_ecu_stream(events) -> None:
             assert u == float(duties_to_command(data[0], data[1]))
         else:
             assert u == 0.0, f"the pump applies u={u} right after a refused frame"
+
+
+def _sender_input() -> st.SearchStrategy:
+    return st.lists(st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=4, max_size=4),
+                    min_size=1, max_size=40)
+
+
+def check_command_sender(commands: list[list[float]]) -> None:
+    """can_bridge's sender: any u (NaN, inf, huge) gives valid frames, a fresh alive counter per
+    frame, never both solenoids, NaN neutral, the duties of the saturated, quantised command."""
+    from hydrodrive_ros.can.pump_link import CommandSender
+    from hydrodrive_ros.plant.pwm import duties_to_command
+
+    cm = can_map()
+    sender = CommandSender(cm, 4)
+    alive = [None] * 4
+    for u in commands:
+        for j, msg in enumerate(sender.frames(u)):
+            frame = cm.decode_message(msg)  # FrameDropped here would be a crash
+            assert frame.index == j and not (frame.duty_a and frame.duty_b)
+            assert alive[j] is None or frame.alive == (alive[j] + 1) % 16
+            alive[j] = frame.alive
+            sent = float(duties_to_command(frame.duty_a, frame.duty_b))
+            want = 0.0 if math.isnan(u[j]) else max(-1.0, min(1.0, u[j]))
+            assert abs(sent - want) <= 0.5 / 255 + 1e-12, f"u={u[j]} sent as {sent}"
 
 
 @functools.cache
@@ -824,6 +850,8 @@ TARGETS = {t.name: t for t in (
            _encoder_stream, check_bridge_encoder_stream),
     Target("pump_ecu_stream", "command frames with wrong alive counters, checksums, lengths, both solenoids",
            _command_stream, check_pump_ecu_stream),
+    Target("command_sender", "pump commands of any float (NaN, inf, huge) into command frames",
+           _sender_input, check_command_sender),
     Target("candump_line", "random and near-valid candump -L lines", _candump_text, check_candump_line),
     Target("csv_log", "a CSV log truncated, reordered, duplicated, NaN/inf/huge, non-UTF-8, cells shifted",
            _mutations, check_csv_log),
