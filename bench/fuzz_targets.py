@@ -158,7 +158,10 @@ def check_can_decode(frame: tuple[int, bytes]) -> None:
         assert not cm.is_known(frame_id), f"known id 0x{frame_id:X} decoded to None"
         return
     assert len(data) == 8, f"{len(data)}-byte frame decoded"
-    raw = cm.db.get_message_by_frame_id(frame_id).decode(data, decode_choices=False, scaling=False)
+    # J1939: the map matches by PGN with the priority ignored (issue 10), so the DBC message is found
+    # by the PGN bits of the id (independently of CanMap's own lookup).
+    message = next(m for m in cm.db.messages if (m.frame_id >> 8) & 0x3FFFF == (frame_id >> 8) & 0x3FFFF)
+    raw = message.decode(data, decode_choices=False, scaling=False)
     if isinstance(out, EngineSpeed):
         value = int(raw["EngSpeed"])
         assert out.raw == value
