@@ -125,19 +125,48 @@ class PlantEffects(Validated):
     deadzone: solenoid dead band, half-width in command units; saturation: largest
     effective |u|; reverse_gain_ratio: reverse / forward flow gain; rate_limit: swashplate
     slew limit in command units per s (inf = none).
+
+    The data-driven effects a discrepancy run may add to a model file (data/effects.py FAMILIES):
+    a static input map (odd, monotone, piecewise linear through (map_u_i, map_g_i map_u_i) and
+    (1, 1); all map_g_i = 1: off) and operating-point gains K (1 + c1 x + c2 x^2) with
+    x = (rpm - gain_rpm_ref) / 1000 (gain_rpm_*) or x = |u| - 0.5 (gain_u_*).
     """
 
     deadzone: float = 0.0
     saturation: float = 1.0
     reverse_gain_ratio: float = 1.0
     rate_limit: float = math.inf
+    map_u1: float = 0.2
+    map_u2: float = 0.4
+    map_u3: float = 0.6
+    map_u4: float = 0.8
+    map_g1: float = 1.0
+    map_g2: float = 1.0
+    map_g3: float = 1.0
+    map_g4: float = 1.0
+    gain_rpm_c1: float = 0.0
+    gain_rpm_c2: float = 0.0
+    gain_rpm_ref: float = 1500.0
+    gain_u_c1: float = 0.0
+    gain_u_c2: float = 0.0
 
     BOUNDS: ClassVar[dict[str, Bound]] = {
         "deadzone": Bound(0.0, 1.0, open_hi=True),
         "saturation": Bound(0.0, 1.0, open_lo=True),
         "reverse_gain_ratio": Bound(0.0, 5.0, open_lo=True),
         "rate_limit": Bound(0.0, math.inf, open_lo=True),
+        **{f"map_u{i}": Bound(0.0, 1.0, open_lo=True, open_hi=True) for i in range(1, 5)},
+        **{f"map_g{i}": Bound(0.0, 10.0, open_lo=True) for i in range(1, 5)},
+        "gain_rpm_c1": Bound(-5.0, 5.0), "gain_rpm_c2": Bound(-5.0, 5.0),
+        "gain_rpm_ref": Bound(0.0, 10000.0, open_lo=True),
+        "gain_u_c1": Bound(-5.0, 5.0), "gain_u_c2": Bound(-5.0, 5.0),
     }
+
+    @property
+    def map_knots(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """(|u| at the knots, gain u_eff / u there) of the static input map."""
+        return ((self.map_u1, self.map_u2, self.map_u3, self.map_u4),
+                (self.map_g1, self.map_g2, self.map_g3, self.map_g4))
 
     @property
     def any(self) -> bool:

@@ -30,6 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="plant_sim noise seed, -1 for a random one")
     parser.add_argument("--plant-param", action="append", default=[], metavar="NAME=VALUE",
                         help="extra plant_sim parameter, e.g. a hidden effect: deadzone=0.08 (repeatable)")
+    parser.add_argument("--plant-model", type=Path, metavar="MODEL.yaml",
+                        help="simulate every wheel as this model file (./run identify / discrepancy output, "
+                             "data-driven effects included); --plant-param entries override it")
     parser.add_argument("--executor", choices=EXECUTOR_MODES, default="threads",
                         help="virtual bus: one executor per node, each in its own thread (default), or one "
                              "executor for all nodes")
@@ -52,6 +55,22 @@ def parse_plant_params(items: list[str]) -> dict[str, object]:
     return params
 
 
+def model_plant_params(path: Path, wheel_names: list[str]) -> dict[str, object]:
+    """plant_sim parameters that make it simulate the model file ``path`` on every wheel:
+    <wheel>.K, .a, .backlash, .delay, .k_noise and effects.<key> of the model's effects."""
+    from hydrodrive_ros.data.effects import model_from_file_mapping
+    from hydrodrive_ros.parameters import read_yaml
+
+    model = model_from_file_mapping(read_yaml(path), str(path))
+    unsupported = sorted(k for k in model.effects if k == "u_offset")
+    if unsupported:
+        raise UserError(f"{path}: plant_sim cannot simulate {', '.join(unsupported)}")
+    params: dict[str, object] = {f"effects.{k}": float(v) for k, v in model.effects.items()}
+    for name in wheel_names:
+        params.update({f"{name}.{k}": float(v) for k, v in model.wheel.__dict__.items()})
+    return params
+
+
 def _interrupt(signum, _frame) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
@@ -61,9 +80,14 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--time-scale {args.time_scale}: must be within [0.1, 20]")
     if args.engine_rpm <= 0:
         raise UserError(f"--engine-rpm {args.engine_rpm}: must be > 0")
+    plant_params = parse_plant_params(args.plant_param)
+    if args.plant_model is not None:
+        from hydrodrive_ros.parameters import load_system
+
+        plant_params = {**model_plant_params(args.plant_model, load_system(args.config).wheel_names), **plant_params}
     opts = DemoOptions(out=args.out, bus=args.bus, profile=args.profile, duration_s=args.duration,
                        time_scale=args.time_scale, engine_rpm=args.engine_rpm, seed=args.seed,
-                       plant_params=parse_plant_params(args.plant_param), config=args.config,
+                       plant_params=plant_params, config=args.config,
                        startup_timeout_s=args.startup_timeout, executor=args.executor)
     # SIGTERM takes the same way out as Ctrl-C: the nodes stop with neutral commands first.
     previous = signal.signal(signal.SIGTERM, _interrupt)

@@ -24,7 +24,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from hydrodrive_ros.data import effects, signatures
+from hydrodrive_ros.data import effects, signatures, verdict
 from hydrodrive_ros.data.fitting import (
     Dim,
     GridSearch,
@@ -59,6 +59,8 @@ class DiscrepancySettings:
     max_rounds: int = 4
     y_min: float = 0.3
     warmup_s: float = WARMUP_S
+    unexplained_margin: float = 1.0  # fit points short of the noise floor that make a part "unexplained"
+    neutral_sigmas: float = 2.0  # an effect within this many standard errors of neutral is not named
 
 
 @dataclass
@@ -101,6 +103,7 @@ class Candidate:
     delta_score: float  # penalised score gain over the reference
     accepted: bool = False
     reason: str = ""
+    std: dict[str, float] = field(default_factory=dict)  # standard errors of the final parameters
 
     def parameters(self) -> dict[str, float]:
         keys = effects.EFFECTS[self.name].keys
@@ -125,6 +128,24 @@ class Diagnostics:
 
 
 @dataclass
+class Verdict:
+    """The final model against a noise floor estimated without any model (signatures.steady_noise).
+
+    ``unexplained`` is None when the final held-out fit reaches the floor within the margin;
+    otherwise it holds gap_percent, the regimes the residual depends on and its windows.
+    """
+
+    k_noise: float
+    noise_samples: int
+    floor_fit_percent: float
+    baseline_gap_percent: float
+    gap_percent: float
+    unexplained: dict | None
+    excitation: dict
+    pruned: list[dict] = field(default_factory=list)
+
+
+@dataclass
 class DiscrepancyResult:
     table: LogTable
     split: Split
@@ -138,6 +159,7 @@ class DiscrepancyResult:
     baseline_diagnostics: Diagnostics | None = None
     final_diagnostics: Diagnostics | None = None
     noise_floor_k: float = math.nan
+    verdict: Verdict | None = None
 
     @property
     def accepted(self) -> list[Candidate]:
@@ -146,6 +168,10 @@ class DiscrepancyResult:
     @property
     def effect_names(self) -> list[str]:
         return [c.name for c in self.accepted]
+
+    @property
+    def unexplained(self) -> dict | None:
+        return self.verdict.unexplained if self.verdict else None
 
 
 class Workflow:
@@ -206,12 +232,190 @@ class Workflow:
 
 
 def _search_for(params: dict[str, float], name: str | None, s: DiscrepancySettings) -> GridSearch:
+    """Grid of a and the candidate's physical parameters (a data-driven family starts at neutral
+    and is left to the joint least squares)."""
     dims = [Dim(A_SPEC, s.a_points, s.a_half_span)]
-    if name is not None:
+    if name is not None and effects.EFFECTS[name].family == "physical":
         for spec in effects.EFFECTS[name].params:
             points = int(round((spec.hi - spec.lo) / spec.step)) + 1 if spec.step else s.param_points
             dims.append(Dim(spec, points))
     return GridSearch(dict(params), dims, levels=s.levels)
+
+
+def _continuous(names: Sequence[str]) -> list[effects.ParamSpec]:
+    return [sp for name in names for sp in effects.EFFECTS[name].params if not sp.step]
+
+
+def _free(names: Sequence[str]) -> int:
+    return 2 + sum(len(effects.EFFECTS[n].params) for n in names)
+
+
+def _data_fixed(params: dict[str, float], model: WheelModel, table: LogTable, used: np.ndarray) -> dict[str, float]:
+    """Knots of the input map and the reference engine speed from the data (unless the model has them)."""
+    out = dict(params)
+    if not effects.effect_is_on(effects.FAMILIES["input_map"], model.effects):
+        out.update(effects.knots_from_data(table.u, used))
+    if not effects.effect_is_on(effects.FAMILIES["gain_vs_engine_speed"], model.effects) and used.any():
+        out["gain_rpm_ref"] = float(np.round(np.median(table.engine_rpm[used]), -1)) or 1500.0
+    return out
+
+
+class _Refit:
+    """Joint least squares of K, a and the given effects' parameters on the fitting part."""
+
+    def __init__(self, wf: Workflow, sigma: np.ndarray) -> None:
+        self.wf = wf
+        self.sqrt_w = np.sqrt(1.0 / sigma[wf.split.fit] ** 2)
+
+    def residuals(self, props: list[dict[str, float]]) -> np.ndarray:
+        fit = self.wf.split.fit
+        y_hat = self.wf.predict(props).y[fit]
+        return self.sqrt_w[:, np.newaxis] * (self.wf.table.y[fit][:, np.newaxis] - y_hat)
+
+    def run(self, problems: list[LeastSquares], step=None) -> None:
+        batched_lm(problems, self.residuals, self.wf.settings.lm_iterations, progress=step)
+
+    def std(self, params: dict[str, float], specs: list[effects.ParamSpec]) -> dict[str, float]:
+        """Standard errors from the weighted Jacobian, scaled by the residual's chi2 per sample."""
+        if not specs:
+            return {}
+        steps = [1e-4 * max(abs(params[sp.name]), 0.01 * (sp.hi - sp.lo)) for sp in specs]
+        cols = [params] + [{**params, sp.name: params[sp.name] + h} for sp, h in zip(specs, steps, strict=True)]
+        R = self.residuals(cols)
+        J = (R[:, 1:] - R[:, :1]) / np.array(steps)[np.newaxis, :]
+        s2 = float(R[:, 0] @ R[:, 0]) / max(len(R) - len(specs), 1)
+        try:
+            cov = s2 * np.linalg.pinv(J.T @ J)
+        except np.linalg.LinAlgError:
+            return {sp.name: math.nan for sp in specs}
+        return {sp.name: math.sqrt(max(cov[i, i], 0.0)) for i, sp in enumerate(specs)}
+
+
+def _pick(candidates: list[Candidate], need: float) -> Candidate | None:
+    """Best penalised score; a data-driven family only where it beats every physical candidate."""
+    for c in candidates:
+        if c.delta_score <= 0:
+            c.reason = "penalised held-out score not better than the reference"
+        elif c.delta_chi2 < need:
+            c.reason = f"held-out chi2 gain {c.delta_chi2:.1f} below the margin {need:.1f}"
+    passing = [c for c in candidates if c.delta_score > 0 and c.delta_chi2 >= need]
+    if not passing:
+        return None
+    physical = [c for c in passing if effects.EFFECTS[c.name].family == "physical"]
+    best = max(passing, key=lambda c: c.delta_score)
+    if physical:
+        best_physical = max(physical, key=lambda c: c.delta_score)
+        if best_physical.delta_score >= best.delta_score:
+            best = best_physical
+    for c in passing:
+        if c is not best:
+            c.reason = f"beaten by {best.name} this round"
+    return best
+
+
+def _round(wf: Workflow, number: int, current: dict[str, float], accepted_names: list[str], remaining: list[str],
+           model: WheelModel, say, step) -> tuple[Round, Candidate | None]:
+    s, table = wf.settings, wf.table
+    y_cur = wf.predict([current]).y[:, 0]
+    k = wf.k_noise_of(y_cur, model.wheel.k_noise)
+    sigma = wf.sigma_for(y_cur, k)
+    weight = np.where(wf.split.fit, 1.0 / sigma**2, 0.0)
+    say(f"discrepancy: round {number}: fitting the reference and {len(remaining)} candidates "
+        f"({', '.join(remaining)})")
+    searches = [_search_for(current, None, s)] + [_search_for(current, name, s) for name in remaining]
+
+    def score_columns(props, weight=weight):
+        return scaled_sse(table.y, wf.predict(props).y, weight)
+
+    run_searches(searches, score_columns, step)
+    # then all continuous parameters jointly: K, a, the accepted effects' and the candidate's own
+    kept = _continuous(accepted_names)
+    problems = [LeastSquares(g.params, [K_SPEC, A_SPEC, *kept, *(_continuous([name]) if name else [])])
+                for g, name in zip(searches, [None, *remaining], strict=True)]
+    _Refit(wf, sigma).run(problems, step)
+    free = [_free(accepted_names)] + [_free([*accepted_names, n]) for n in remaining]
+    evals = wf.evaluate([p.params for p in problems], free, sigma)
+    reference, cands = evals[0], evals[1:]
+    candidates = [Candidate(name, ev, reference.chi2_holdout - ev.chi2_holdout, reference.score - ev.score)
+                  for name, ev in zip(remaining, cands, strict=True)]
+    floor = wf.noise_floor(y_cur, k, sigma)
+    best = _pick(candidates, s.margin * floor)
+    if best is not None:
+        best.accepted, best.reason = True, "best penalised held-out score, above the noise-floor margin"
+    return Round(number, k, reference, candidates, best.name if best else None, floor), best
+
+
+def _prune(wf: Workflow, current: dict[str, float], accepted: list[Candidate], model: WheelModel,
+           say) -> tuple[dict[str, float], list[dict]]:
+    """Drop accepted effects that end up explaining nothing: a fitted parameter within
+    ``neutral_sigmas`` standard errors of neutral, or a held-out chi2 loss on removal below the margin."""
+    s = wf.settings
+    pruned: list[dict] = []
+    names = [c.name for c in accepted]
+    for cand in list(reversed(accepted)):
+        y_cur = wf.predict([current]).y[:, 0]
+        k = wf.k_noise_of(y_cur, model.wheel.k_noise)
+        sigma = wf.sigma_for(y_cur, k)
+        refit = _Refit(wf, sigma)
+        effect = effects.EFFECTS[cand.name]
+        std = refit.std(current, _continuous([cand.name]))
+        # neutral: the effect off, or for the base parameters the value of the starting model
+        neutral = {sp.name: float(getattr(model.wheel, sp.name)) if sp.name in effects.BASE_KEYS
+                   else effects.NEUTRAL.get(sp.name, sp.neutral) for sp in effect.params}
+        near = [n for n, v in neutral.items() if n in std and math.isfinite(v)
+                and abs(current[n] - v) <= s.neutral_sigmas * std[n]]
+        others = [n for n in names if n != cand.name]
+        without = {**current, **neutral}
+        problem = LeastSquares(without, [K_SPEC, A_SPEC, *_continuous(others)])
+        refit.run([problem])
+        with_ev, without_ev = wf.evaluate([current, problem.params], [_free(names), _free(others)], sigma)
+        loss = without_ev.chi2_holdout - with_ev.chi2_holdout
+        need = s.margin * wf.noise_floor(y_cur, k, sigma)
+        reason = None
+        if near and len(near) == len(effect.params):
+            reason = (f"fitted {', '.join(f'{n} = {current[n]:.4g} ± {std[n]:.2g}' for n in near)}: "
+                      f"within {s.neutral_sigmas:g} standard errors of neutral")
+        elif loss < need or without_ev.score <= with_ev.score:
+            reason = (f"once the others are in, removing it loses only {loss:.1f} held-out chi2 "
+                      f"(margin {need:.1f})")
+        if reason:
+            say(f"discrepancy: not naming {cand.name}: {reason}")
+            cand.accepted, cand.reason = False, f"dropped at the end: {reason}"
+            pruned.append({"name": cand.name, "parameters": cand.parameters(), "reason": reason})
+            current = dict(problem.params)
+            names = others
+        else:
+            cand.std = {n: round(v, 6) for n, v in std.items()}
+    return current, pruned
+
+
+def _verdict(wf: Workflow, baseline: Evaluation, final: Evaluation, excitation: dict,
+             refit: Evaluation | None = None) -> Verdict:
+    """Final held-out fit against the model-free noise floor; where the rest of the residual lives.
+
+    The regimes are those of the better of the final model and ``refit`` (the last round's
+    reference, K and a refitted), so that a plain gain error does not mask where the rest lives.
+    """
+    s, t = wf.settings, wf.table
+    used = wf.scored
+    k, n_noise = verdict.steady_noise(t.y, t.u, t.engine_rpm, used, wf.quantum, wf.dt, s.y_min)
+    if not math.isfinite(k):
+        k, n_noise = wf.k_noise_of(final.y_hat, 0.039), 0
+    ho = wf.split.holdout
+    pure = noise_sigma(final.y_hat[ho], t.y[ho], k, wf.quantum, y_floor=0.0)
+    spread = float(np.linalg.norm(t.y[ho] - np.mean(t.y[ho])))
+    floor_fit = 100.0 * (1.0 - math.sqrt(float(np.sum(pure**2))) / spread) if spread > 0 else math.nan
+    gap = floor_fit - final.fit_percent
+    unexplained = None
+    if gap > s.unexplained_margin:
+        best = refit if refit is not None and refit.fit_percent > final.fit_percent else final
+        sigma = wf.sigma_for(best.y_hat, k)
+        z = (t.y - best.y_hat) / sigma
+        signals = verdict.regime_signals(t.t, t.u, t.engine_rpm, best.v_hat, wf.dt)
+        unexplained = {"gap_percent": round(gap, 2), "floor_fit_percent": round(floor_fit, 2),
+                       "regimes": verdict.regime_strengths(z, signals, used),
+                       "windows": signatures.windows(t.t, t.y - best.y_hat, sigma, used, wf.dt)}
+    return Verdict(k, n_noise, floor_fit, floor_fit - baseline.fit_percent, gap, unexplained, excitation)
 
 
 def run_discrepancy(table: LogTable, model: WheelModel, *, settings: DiscrepancySettings | None = None,
@@ -222,87 +426,51 @@ def run_discrepancy(table: LogTable, model: WheelModel, *, settings: Discrepancy
     s = settings or DiscrepancySettings()
     say = progress or (lambda _m: None)
     wf = Workflow(table, s, encoder or EncoderParams())
-    params = effects.model_params(model)
+    params = _data_fixed(effects.model_params(model), model, table, wf.split.fit)
     say(f"discrepancy: baseline model on {table.describe()}; held out from t={wf.split.t_split:.1f} s")
     base_pred = wf.predict([params]).y[:, 0]
     k0 = wf.k_noise_of(base_pred, model.wheel.k_noise)
     sigma0 = wf.sigma_for(base_pred, k0)
     baseline = wf.evaluate([params], [2], sigma0)[0]
+    checks = verdict.excitation(table.u, table.engine_rpm, wf.split.fit, wf.split.holdout)
+    skipped = {n: why for n in s.candidates if (why := verdict.not_excited(n, checks))}
+    for name, why in skipped.items():
+        say(f"discrepancy: not trying {name}: {why}")
+    excitation = {"checks": checks, "skipped": skipped,
+                  "poorly_excited": len(skipped) > len(s.candidates) / 2}
     rounds: list[Round] = []
-    remaining = list(s.candidates)
-    accepted_names: list[str] = []
+    remaining = [n for n in s.candidates if n not in skipped] if not excitation["poorly_excited"] else []
+    accepted: list[Candidate] = []
     current = dict(params)
     for number in range(1, s.max_rounds + 1):
         if not remaining:
             break
-        y_cur = wf.predict([current]).y[:, 0]
-        k = wf.k_noise_of(y_cur, model.wheel.k_noise)
-        sigma = wf.sigma_for(y_cur, k)
-        weight = np.where(wf.split.fit, 1.0 / sigma**2, 0.0)
-        say(f"discrepancy: round {number}: fitting the reference and {len(remaining)} candidates "
-            f"({', '.join(remaining)})")
-        searches = [_search_for(current, None, s)] + [_search_for(current, name, s) for name in remaining]
-
-        def score_columns(props, weight=weight):
-            return scaled_sse(table.y, wf.predict(props).y, weight)
-
-        run_searches(searches, score_columns, step)
-        # then all continuous parameters jointly: K, a, the accepted effects' and the candidate's own
-        kept = [sp for name in accepted_names for sp in effects.EFFECTS[name].params if not sp.step]
-        problems = [LeastSquares(g.params, [K_SPEC, A_SPEC, *kept, *(
-            [sp for sp in effects.EFFECTS[name].params if not sp.step] if name else [])])
-            for g, name in zip(searches, [None, *remaining], strict=True)]
-        sqrt_w = np.sqrt(weight[wf.split.fit])
-
-        def weighted_residuals(props, sqrt_w=sqrt_w):
-            y_hat = wf.predict(props).y[wf.split.fit]
-            return sqrt_w[:, np.newaxis] * (table.y[wf.split.fit][:, np.newaxis] - y_hat)
-
-        batched_lm(problems, weighted_residuals, s.lm_iterations, progress=step)
-        n_kept = sum(len(effects.EFFECTS[n].params) for n in accepted_names)
-        free = [2 + n_kept] + [2 + n_kept + len(effects.EFFECTS[n].params) for n in remaining]
-        evals = wf.evaluate([p.params for p in problems], free, sigma)
-        reference, cands = evals[0], evals[1:]
-        candidates = [Candidate(name, ev, reference.chi2_holdout - ev.chi2_holdout, reference.score - ev.score)
-                      for name, ev in zip(remaining, cands, strict=True)]
-        floor = wf.noise_floor(y_cur, k, sigma)
-        need = s.margin * floor
-        best = max(candidates, key=lambda c: c.delta_score)
-        for c in candidates:
-            if c.delta_score <= 0:
-                c.reason = "penalised held-out score not better than the reference"
-            elif c.delta_chi2 < need:
-                c.reason = (f"held-out chi2 gain {c.delta_chi2:.1f} below the margin "
-                            f"{need:.1f} ({s.margin:.0%} of the noise floor)")
-            elif c is not best:
-                c.reason = f"beaten by {best.name} this round"
-        accepted = None
-        if best.delta_score > 0 and best.delta_chi2 >= need:
-            best.accepted, best.reason = True, "best penalised held-out score, above the noise-floor margin"
-            accepted = best.name
-            current = dict(best.evaluation.params)
-            remaining.remove(best.name)
-            accepted_names.append(best.name)
-            say(f"discrepancy: round {number}: accepted {best.name} {best.parameters()}, "
-                f"held-out fit {best.evaluation.fit_percent:.1f} %")
-        else:
+        rnd, best = _round(wf, number, current, [c.name for c in accepted], remaining, model, say, step)
+        rounds.append(rnd)
+        if best is None:
             say(f"discrepancy: round {number}: no candidate beats the noise floor by the margin")
-        rounds.append(Round(number, k, reference, candidates, accepted, floor))
-        if accepted is None:
             break
-    model_out = effects.to_model({**current, "k_noise": model.wheel.k_noise}) if any(
-        r.accepted for r in rounds) else model
-    final_params = effects.model_params(model_out)
-    final = wf.evaluate([final_params], [2 + sum(len(effects.EFFECTS[n].params) for n in accepted_names)],
-                        sigma0)[0]
+        current = dict(best.evaluation.params)
+        remaining.remove(best.name)
+        accepted.append(best)
+        say(f"discrepancy: round {number}: accepted {best.name} {best.parameters()}, "
+            f"held-out fit {best.evaluation.fit_percent:.1f} %")
+    current, pruned = _prune(wf, current, accepted, model, say) if accepted else (current, [])
+    names = [c.name for c in accepted if c.accepted]
+    model_out = effects.to_model({**current, "k_noise": model.wheel.k_noise}) if names else model
+    final_params = _data_fixed(effects.model_params(model_out), model_out, table, wf.split.fit)
+    final = wf.evaluate([final_params], [_free(names)], sigma0)[0]
     k_final = wf.k_noise_of(final.y_hat, model.wheel.k_noise)
     if model_out is not model:
         model_out = effects.to_model({**effects.model_params(model_out), "k_noise": round(k_final, 4)})
     # both signatures against the noise level of the final model: the best estimate there is
     baseline_diag = wf.diagnostics(baseline.y_hat, wf.sigma_for(baseline.y_hat, k_final))
     final_diag = wf.diagnostics(final.y_hat, wf.sigma_for(final.y_hat, k_final))
-    return DiscrepancyResult(table, wf.split, s, model, model_out, baseline, final, rounds, sigma0,
-                             baseline_diag, final_diag, k0)
+    result = DiscrepancyResult(table, wf.split, s, model, model_out, baseline, final, rounds, sigma0,
+                               baseline_diag, final_diag, k0)
+    result.verdict = _verdict(wf, baseline, final, excitation, rounds[-1].reference if rounds else None)
+    result.verdict.pruned = pruned
+    return result
 
 
 def settings_dict(s: DiscrepancySettings) -> dict:

@@ -6,9 +6,15 @@ plant and finds it here is not checking code against itself). The physics is the
 Fig. 1 built from the core: eq. 1 from drive.FirstOrderLag, the sensor play from backlash.play,
 plus named command-side effects:
 
-    u --8-bit PWM grid--> --offset--> --deadzone--> --saturation--> --rate limit--> --reverse gain--> u_eff
-    v[k] = (eq. 1 of u_eff * omega)[k - d],  d = delay / dt   (d = 1: the paper's 0.1 s)
+    u --8-bit PWM grid--> --offset--> --deadzone--> --saturation--> --input map--> --gain(|u|)-->
+      --rate limit--> --reverse gain--> u_eff
+    v[k] = (eq. 1 of u_eff * omega * gain(rpm))[k - d],  d = delay / dt   (d = 1: the paper's 0.1 s)
     p = cumsum(v) dt,  s = play(p, backlash),  y_hat[k] = |s[k] - s[k-1]| / dt  (unsigned)
+
+Besides the physical effects, two data-driven families (FAMILIES) are tried after them, named for
+what they are: a static input map (odd, monotone, piecewise linear through knots at quantiles of
+the logged |u|; its parameters are the gains u_eff / u at the knots, 1 at |u| = 1) and an
+operating-point-dependent gain, K (1 + c1 x + c2 x^2) with x = (rpm - ref) / 1000 or x = |u| - 0.5.
 
 Every parameter is a column: a batch of m parameter sets is simulated in one pass (time on
 axis 0, candidates on axis 1), which is what makes grid searches cheap.
@@ -16,6 +22,7 @@ axis 0, candidates on axis 1), which is what makes grid searches cheap.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -50,10 +57,16 @@ class Effect:
     name: str
     params: tuple[ParamSpec, ...]
     meaning: str
+    family: str = "physical"  # or the data-driven family: static_input_map, operating_point_gain
+    fixed: tuple[str, ...] = ()  # keys set from the data (knots, reference), written but not fitted
 
     @property
     def keys(self) -> tuple[str, ...]:
         return tuple(p.name for p in self.params)
+
+    @property
+    def all_keys(self) -> tuple[str, ...]:
+        return (*self.fixed, *self.keys)
 
 
 EFFECTS: dict[str, Effect] = {e.name: e for e in (
@@ -73,9 +86,55 @@ EFFECTS: dict[str, Effect] = {e.name: e for e in (
            "pump zero is off: the effective command is u + u_offset"),
 )}
 
-EFFECT_KEYS = frozenset(k for e in EFFECTS.values() for k in e.keys if k not in BASE_KEYS)
-NEUTRAL = {"deadzone": 0.0, "saturation": 1.0, "reverse_gain_ratio": 1.0, "rate_limit": math.inf, "u_offset": 0.0}
+PHYSICAL = tuple(EFFECTS)
+MAP_KNOTS = 4  # interior knots of the static input map
+MAP_U = tuple(f"map_u{i}" for i in range(1, MAP_KNOTS + 1))
+MAP_G = tuple(f"map_g{i}" for i in range(1, MAP_KNOTS + 1))
+GAIN_SPEC_LIMIT = 0.8  # |c1|, |c2| of the operating-point gain
+
+
+def _gain_specs(prefix: str) -> tuple[ParamSpec, ...]:
+    return tuple(ParamSpec(f"{prefix}_c{i}", -GAIN_SPEC_LIMIT, GAIN_SPEC_LIMIT, 0.0, "") for i in (1, 2))
+
+
+FAMILIES: dict[str, Effect] = {e.name: e for e in (
+    Effect("input_map", tuple(ParamSpec(g, 0.2, 3.0, 1.0, "ratio") for g in MAP_G),
+           "static input map u -> u_eff: odd, monotone, piecewise linear; gain u_eff/u at knots |u| = map_u*",
+           family="static_input_map", fixed=MAP_U),
+    Effect("gain_vs_engine_speed", _gain_specs("gain_rpm"),
+           "flow gain as K (1 + c1 x + c2 x^2), x = (rpm - gain_rpm_ref) / 1000",
+           family="operating_point_gain", fixed=("gain_rpm_ref",)),
+    Effect("gain_vs_command", _gain_specs("gain_u"),
+           "flow gain as K (1 + c1 x + c2 x^2), x = |u| - 0.5 (a loss or gain growing with the command)",
+           family="operating_point_gain"),
+)}
+EFFECTS.update(FAMILIES)
+
+EFFECT_KEYS = frozenset(k for e in EFFECTS.values() for k in e.all_keys if k not in BASE_KEYS)
+DEFAULT_KNOTS = (0.2, 0.4, 0.6, 0.8)
+NEUTRAL = {"deadzone": 0.0, "saturation": 1.0, "reverse_gain_ratio": 1.0, "rate_limit": math.inf, "u_offset": 0.0,
+           **dict(zip(MAP_G, [1.0] * MAP_KNOTS, strict=True)), **dict(zip(MAP_U, DEFAULT_KNOTS, strict=True)),
+           "gain_rpm_c1": 0.0, "gain_rpm_c2": 0.0, "gain_rpm_ref": 1500.0, "gain_u_c1": 0.0, "gain_u_c2": 0.0}
 SPECS = {p.name: p for e in EFFECTS.values() for p in e.params}
+FIXED_BOUNDS = {**{k: Bound(0.0, 1.0, open_lo=True, open_hi=True) for k in MAP_U},
+                "gain_rpm_ref": Bound(0.0, 10000.0, open_lo=True)}
+
+
+def effect_is_on(effect: Effect, params: Mapping[str, float]) -> bool:
+    """True if any fitted parameter of ``effect`` differs from its neutral value."""
+    return any(float(params.get(k, NEUTRAL.get(k, 0.0))) != NEUTRAL[k] for k in effect.keys if k in NEUTRAL)
+
+
+def knots_from_data(u: np.ndarray, used: np.ndarray) -> dict[str, float]:
+    """Knots of the input map at the 1/5 .. 4/5 quantiles of the logged |u| (commands above 0.02)."""
+    mag = np.abs(u[used])
+    mag = mag[mag > 0.02]
+    if len(mag) < 10:
+        return dict(zip(MAP_U, DEFAULT_KNOTS, strict=True))
+    q = np.quantile(mag, np.arange(1, MAP_KNOTS + 1) / (MAP_KNOTS + 1))
+    q = np.clip(np.round(q, 3), 0.02, 0.98)
+    q = np.maximum.accumulate(q + np.arange(MAP_KNOTS) * 1e-3)  # strictly increasing
+    return dict(zip(MAP_U, (float(x) for x in q), strict=True))
 
 
 def model_params(model: WheelModel) -> dict[str, float]:
@@ -89,8 +148,10 @@ def model_params(model: WheelModel) -> dict[str, float]:
 def to_model(params: Mapping[str, float]) -> WheelModel:
     """WheelModel of a parameter mapping; effects at their neutral value are left out."""
     wheel = WheelParams(**{k: float(params[k]) for k in BASE_KEYS})
-    effects = {k: float(params[k]) for k in sorted(EFFECT_KEYS)
-               if k in params and float(params[k]) != NEUTRAL[k]}
+    effects = {}
+    for effect in EFFECTS.values():
+        if effect_is_on(effect, params):
+            effects.update({k: float(params[k]) for k in effect.all_keys if k in params and k not in BASE_KEYS})
     return WheelModel(wheel, effects)
 
 
@@ -98,10 +159,16 @@ def model_from_file_mapping(data: Mapping, where: str) -> WheelModel:
     """Validate a model-file mapping (base keys + effect keys) into a WheelModel."""
     model = model_from_mapping(data, where, EFFECT_KEYS)
     for key, value in model.effects.items():
+        if key in FIXED_BOUNDS:
+            check(f"{where}.{key}", value, FIXED_BOUNDS[key])
+            continue
         spec = SPECS[key]
         bound = Bound(0.0, math.inf, open_lo=True) if key == "rate_limit" else Bound(
             min(spec.lo, spec.neutral), max(spec.hi, spec.neutral))
         check(f"{where}.{key}", value, bound)
+    knots = [model.effects.get(k, NEUTRAL[k]) for k in MAP_U]
+    if any(b <= a for a, b in itertools.pairwise(knots)):
+        raise ParameterError(f"{where}.map_u*: the input map's knots must increase, got {knots}")
     return model
 
 
@@ -135,8 +202,37 @@ def effective_command(u: np.ndarray, p: Mapping[str, np.ndarray], dt: float) -> 
     x = np.sign(x) * np.maximum(np.abs(x) - p["deadzone"][np.newaxis, :], 0.0)
     sat = p["saturation"][np.newaxis, :]
     x = np.minimum(np.maximum(x, -sat), sat)
+    x = input_map(x, p)
+    x = x * operating_gain(np.abs(x) - 0.5, p["gain_u_c1"], p["gain_u_c2"])
     x = _rate_limited(x, p["rate_limit"], dt)
     return np.where(x < 0.0, p["reverse_gain_ratio"][np.newaxis, :] * x, x)
+
+
+def input_map(x: np.ndarray, p: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The static input map: odd, monotone, piecewise linear in |x| through (0, 0), the knots
+    (map_u_i, map_g_i map_u_i) and (1, 1), beyond 1 with the last segment's slope."""
+    g = np.stack([p[k] for k in MAP_G])  # (knots, m)
+    if np.all(g == 1.0):
+        return x
+    knots_u = np.stack([p[k] for k in MAP_U])
+    m = g.shape[1]
+    xs = np.concatenate([np.zeros((1, m)), knots_u, np.ones((1, m))])
+    ys = np.maximum.accumulate(np.concatenate([np.zeros((1, m)), g * knots_u, np.ones((1, m))]), axis=0)
+    mag = np.abs(x)
+    out = np.empty_like(x)
+    for j in range(m):
+        out[:, j] = np.interp(mag[:, j], xs[:, j], ys[:, j])
+        slope = (ys[-1, j] - ys[-2, j]) / (xs[-1, j] - xs[-2, j])
+        over = mag[:, j] > 1.0
+        out[over, j] = 1.0 + slope * (mag[over, j] - 1.0)
+    return np.sign(x) * out
+
+
+def operating_gain(x: np.ndarray, c1: np.ndarray, c2: np.ndarray) -> np.ndarray:
+    """Gain factor 1 + c1 x + c2 x^2 (clipped to [0.05, 5]) for (steps, m) or (steps, 1) x."""
+    if np.all(c1 == 0.0) and np.all(c2 == 0.0):
+        return np.ones((1, len(c1)))
+    return np.clip(1.0 + c1[np.newaxis, :] * x + c2[np.newaxis, :] * x**2, 0.05, 5.0)
 
 
 @dataclass
@@ -155,6 +251,8 @@ def wheel_speed(u: np.ndarray, omega: np.ndarray, p: Mapping[str, np.ndarray], d
     """
     m = len(p["K"])
     x = effective_command(u, p, dt) * omega[:, np.newaxis]
+    rpm_x = (60.0 * omega[:, np.newaxis] - p["gain_rpm_ref"][np.newaxis, :]) / 1000.0
+    x = x * operating_gain(rpm_x, p["gain_rpm_c1"], p["gain_rpm_c2"])
     z = FirstOrderLag(p["K"], p["a"], m).run(x)
     d = np.rint(p["delay"] / dt).astype(int)
     n = len(u)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import matplotlib
@@ -105,6 +106,7 @@ def plot_discrepancy(result: DiscrepancyResult, out: str | Path) -> dict[str, Pa
     paths["residual_windows"] = out / "residual_windows.png"
     fig.savefig(paths["residual_windows"], dpi=110)
     plt.close(fig)
+    paths.update(plot_families(result, out))
     return paths
 
 
@@ -142,3 +144,71 @@ def plot_identification(idn: Identification, table: LogTable, out: str | Path) -
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return {"identification": path}
+
+
+def family_shape(result: DiscrepancyResult, name: str, bins: int = 12) -> dict:
+    """The fitted shape of data-driven effect ``name`` as a gain factor over its variable, and the
+    factor the data asks for per bin: sum(y y0) / sum(y0^2) of the final model without the effect
+    (y0) on samples with the sensor gap closed, divided by the model's own factor there."""
+    from hydrodrive_ros.data import effects
+
+    t = result.table
+    params = effects.model_params(result.model_out)
+    effect = effects.EFFECTS[name]
+    without = {**params, **{k: effects.NEUTRAL[k] for k in effect.keys}}
+    pred = effects.simulate_parts(t.u, t.omega, t.parts, effects.columns([params, without]), t.sample_time)
+    y_with, y0 = pred.y[:, 0], pred.y[:, 1]
+    use = (result.split.fit | result.split.holdout) & (y0 > 0.3) & (np.abs(pred.v[:, 0]) > 0.3)
+    one = {k: np.array([v]) for k, v in params.items()}
+    if name == "gain_vs_engine_speed":
+        x, label = t.engine_rpm, "engine speed, rpm"
+        grid = np.linspace(x[use].min(), x[use].max(), 200) if use.any() else np.zeros(0)
+        shape = effects.operating_gain((grid[:, None] - params["gain_rpm_ref"]) / 1000.0,
+                                       one["gain_rpm_c1"], one["gain_rpm_c2"])[:, 0] * np.ones(len(grid))
+    else:
+        x, label = np.abs(t.u), "|u|"
+        grid = np.linspace(0.02, 1.0, 200)
+        if name == "input_map":
+            shape = effects.input_map(grid[:, None], one)[:, 0] / grid
+        else:
+            shape = effects.operating_gain(grid[:, None] - 0.5, one["gain_u_c1"], one["gain_u_c2"])[:, 0]
+    edges = np.unique(np.quantile(x[use], np.linspace(0, 1, bins + 1))) if use.any() else np.zeros(0)
+    centres, asked = [], []
+    for a, b in itertools.pairwise(edges):
+        m = use & (x >= a) & (x <= b)
+        if m.sum() >= 20:
+            centres.append(float(np.mean(x[m])))
+            asked.append(float(np.sum(t.y[m] * y0[m]) / np.sum(y0[m] ** 2)))
+    removed = float(np.sqrt(np.mean((t.y[use] - y0[use]) ** 2)) - np.sqrt(np.mean((t.y[use] - y_with[use]) ** 2))) \
+        if use.any() else float("nan")
+    return {"name": name, "family": effect.family, "variable": label, "grid": grid.tolist(),
+            "shape": np.asarray(shape).tolist(), "bin_x": centres, "bin_factor": asked,
+            "rms_removed_m_s": removed}
+
+
+def plot_families(result: DiscrepancyResult, out: str | Path) -> dict[str, Path]:
+    """One PNG per accepted data-driven effect: fitted shape, the factor the data asks for, the
+    residual before and after (``family_<name>.png``)."""
+    from hydrodrive_ros.data import effects
+
+    out = Path(out)
+    paths = {}
+    for name in result.effect_names:
+        if effects.EFFECTS[name].family == "physical":
+            continue
+        shape = family_shape(result, name)
+        fig, ax = plt.subplots(figsize=(7, 4.2))
+        ax.plot(shape["grid"], shape["shape"], color="C2", lw=2.0, label=f"fitted {name}")
+        ax.plot(shape["bin_x"], shape["bin_factor"], "o", color="C3",
+                label="factor the data asks for (model without it)")
+        ax.axhline(1.0, color="k", lw=0.8, ls="--", label="neutral")
+        ax.set_xlabel(shape["variable"])
+        ax.set_ylabel("gain factor" if name != "input_map" else "u_eff / u")
+        ax.set_title(f"{shape['family']}: {name} (removes {shape['rms_removed_m_s']:.3f} m/s RMS residual)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        paths[f"family_{name}"] = out / f"family_{name}.png"
+        fig.savefig(paths[f"family_{name}"], dpi=110)
+        plt.close(fig)
+    return paths

@@ -81,9 +81,10 @@ def discrepancy_report(result: DiscrepancyResult) -> dict:
     for rnd in result.rounds:
         for c in rnd.candidates:
             if c.accepted:
-                entry = {"name": c.name, "parameters": c.parameters(),
-                         "parameters_final": {k: round(final_params[k], 6) for k in effects.EFFECTS[c.name].keys},
-                         "fit_percent": round(c.evaluation.fit_percent, 2),
+                effect = effects.EFFECTS[c.name]
+                entry = {"name": c.name, "family": effect.family, "parameters": c.parameters(),
+                         "parameters_final": {k: round(final_params[k], 6) for k in effect.all_keys},
+                         "std": c.std, "fit_percent": round(c.evaluation.fit_percent, 2),
                          "evidence": _evidence(c, result, rnd.number, n_ho)}
                 accepted.append(entry)
     rejected = [{"round": rnd.number, "name": c.name, "parameters": c.parameters(),
@@ -91,15 +92,18 @@ def discrepancy_report(result: DiscrepancyResult) -> dict:
                  "heldout_chi2_gain": round(c.delta_chi2, 1), "penalised_score_gain": round(c.delta_score, 1),
                  "reason": c.reason}
                 for rnd in result.rounds for c in rnd.candidates if not c.accepted]
-    if accepted:
-        conclusion = (f"{len(accepted)} missing effect(s) found: "
-                      + ", ".join(f"{e['name']} {e['parameters_final']}" for e in accepted)
-                      + f"; held-out fit {result.baseline.fit_percent:.1f} % -> {result.final.fit_percent:.1f} %")
-    else:
-        conclusion = ("no missing effect: no candidate beats the noise floor by the margin "
-                      f"({result.settings.margin:.0%}); the model is kept as it is")
+    v = result.verdict
     return _clean({
-        "conclusion": conclusion,
+        "conclusion": conclusion(result, accepted),
+        "unexplained": v.unexplained if v else None,
+        "noise_floor": {"k_noise": round(v.k_noise, 4), "samples": v.noise_samples,
+                        "fit_percent": round(v.floor_fit_percent, 2),
+                        "baseline_gap_percent": round(v.baseline_gap_percent, 2),
+                        "final_gap_percent": round(v.gap_percent, 2),
+                        "margin_percent": result.settings.unexplained_margin,
+                        "method": "second differences of y on steady stretches (no model)"} if v else None,
+        "excitation": v.excitation if v else None,
+        "not_named": v.pruned if v else [],
         "log": log_summary(result.table),
         "split": {"holdout_from_s": result.split.t_split, "fit_samples": int(result.split.fit.sum()),
                   "holdout_samples": n_ho},
@@ -121,6 +125,39 @@ def discrepancy_report(result: DiscrepancyResult) -> dict:
     })
 
 
+def _where(unexplained: dict) -> str:
+    top = unexplained["regimes"][:2]
+    parts = [f"{r['signal']} (strength {r['strength']:.2f}, most at {r['where']})" for r in top]
+    windows = unexplained["windows"][:2]
+    when = ", ".join(f"t = {w['t_start']:.0f}-{w['t_end']:.0f} s" for w in windows)
+    return "it depends most on " + " and then ".join(parts) + (f"; it concentrates at {when}" if when else "")
+
+
+def conclusion(result: DiscrepancyResult, accepted: list[dict]) -> str:
+    """One sentence per finding: effects named, what is still unexplained and where, or why nothing."""
+    v = result.verdict
+    fit = f"held-out fit {result.baseline.fit_percent:.1f} % -> {result.final.fit_percent:.1f} %"
+    if v and v.excitation.get("poorly_excited"):
+        why = "; ".join(f"{n}: {r}" for n, r in list(v.excitation["skipped"].items())[:3])
+        head = ("the log is too short or too poorly excited to separate the effects, so none is named "
+                f"({why})")
+    elif accepted:
+        head = (f"{len(accepted)} missing effect(s) found: "
+                + ", ".join(f"{e['name']} ({e['family']}) {e['parameters']}" for e in accepted) + f"; {fit}")
+    elif v and v.unexplained:
+        head = "no candidate effect explains the disagreement"
+    else:
+        head = ("no missing effect: the model reaches the noise floor of this log "
+                f"(held-out fit {result.final.fit_percent:.1f} %, floor {v.floor_fit_percent:.1f} %)" if v else
+                "no missing effect")
+    if v and v.unexplained:
+        u = v.unexplained
+        head += (f". Part of the disagreement is NOT explained: the final held-out fit "
+                 f"{result.final.fit_percent:.1f} % stays {u['gap_percent']:.1f} points short of the noise floor "
+                 f"{u['floor_fit_percent']:.1f} %; " + _where(u))
+    return head
+
+
 def _regime_table(rows: list[dict], after: list[dict] | None = None) -> list[str]:
     head = "| regime | samples | RMS residual m/s | mean m/s | noise RMS m/s | ratio |"
     sep = "|---|---:|---:|---:|---:|---:|"
@@ -137,6 +174,32 @@ def _regime_table(rows: list[dict], after: list[dict] | None = None) -> list[str
             a = by_name.get(r["regime"])
             line += f" {a['ratio']:.2f} |" if a else " |"
         lines.append(line)
+    return lines
+
+
+def _verdict_lines(report: dict) -> list[str]:
+    floor = report.get("noise_floor")
+    lines = []
+    if floor:
+        lines += ["", "## Verdict against the noise floor", "",
+                  f"Noise floor from the data alone ({floor['method']}, {floor['samples']} samples): "
+                  f"k_noise {floor['k_noise']:.4f}, held-out fit {floor['fit_percent']:.2f} %. Final model "
+                  f"{floor['final_gap_percent']:.2f} points short (margin {floor['margin_percent']:g})."]
+    if report.get("not_named"):
+        lines += ["", "Accepted in a round but not named:", ""]
+        lines += [f"- {n['name']} {n['parameters']}: {n['reason']}" for n in report["not_named"]]
+    u = report.get("unexplained")
+    if u:
+        lines += ["", f"**Unexplained: {u['gap_percent']:.2f} points of held-out fit.** What the residual "
+                  "depends on (share of its variance the signal's bins explain):", "",
+                  "| signal | strength | most at | mean z there |", "|---|---:|---|---:|"]
+        lines += [f"| {r['signal'].replace('|', chr(92) + '|')} | {r['strength']:.3f} | "
+                  f"{r['where'].replace('|', chr(92) + '|')} | {r['mean_z_where']:+.2f} |" for r in u["regimes"]]
+        lines += ["", "Windows: " + ", ".join(f"t = {w['t_start']:.0f}-{w['t_end']:.0f} s "
+                                               f"({w['chi2_per_sample']:.1f})" for w in u["windows"])]
+    ex = report.get("excitation")
+    if ex and ex["skipped"]:
+        lines += ["", "Not tried on this log:", ""] + [f"- {n}: {r}" for n, r in ex["skipped"].items()]
     return lines
 
 
@@ -172,6 +235,7 @@ def discrepancy_summary(report: dict) -> str:
     else:
         lines.append("None: every candidate's held-out gain stayed below the margin "
                      f"({report['settings']['margin']:.0%} of the noise floor), so `effects` is empty.")
+    lines += _verdict_lines(report)
     lines += ["", "## Rounds", ""]
     for r in report["rounds"]:
         lines += [f"Round {r['round']}: reference fit {r['reference']['fit_percent']:.2f} %, noise floor chi2 "

@@ -6,6 +6,7 @@ effects hidden here, so nothing in this module shares code with data/effects.py.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -57,3 +58,79 @@ def write_bus_log(path: str | Path, u: np.ndarray, rpm: np.ndarray, wheel: Wheel
                 msg.timestamp = t0 + k * 0.1 + (j + 1) * dt
                 frames.append(msg)
     return write(path, frames, "vcan0")
+
+
+# ---- out-of-vocabulary truths --------------------------------------------------------------------
+# Effects the discrepancy vocabulary (data/effects.py) does not have, hidden in the core plant by
+# changing what it is fed: the plant multiplies the effective command by the engine speed, so a
+# gain that depends on the engine speed or on time is an engine speed scaled before the plant, and
+# a loss growing with |u| is a command bent before it. The log keeps the true u and engine speed.
+# A speed-dependent drag needs the plant's own speed, so it steps the plant sample by sample.
+# The shapes are deliberately not those of the data-driven families (no polynomial, no knots).
+
+OOV_KINDS = ("gain_falls_with_rpm", "loss_grows_with_u", "time_drift", "speed_drag")
+
+
+@dataclass(frozen=True)
+class OutOfVocabulary:
+    """One hidden effect outside the vocabulary: ``kind`` (OOV_KINDS) and its ``strength``.
+
+    gain_falls_with_rpm: flow gain x (1 - strength ((rpm - 745) / 1455) ** 1.5);
+    loss_grows_with_u: u_eff = u (1 - strength |u| ** 1.5);
+    time_drift: gain x (1 - strength t / t_end) (wear or warm-up over the log);
+    speed_drag: flow gain x (1 - strength min(|v| / 3 m/s, 1) ** 2) (drag rising with wheel speed).
+    """
+
+    kind: str
+    strength: float
+
+    def __post_init__(self) -> None:
+        if self.kind not in OOV_KINDS:
+            raise ValueError(f"unknown out-of-vocabulary effect {self.kind!r} (known: {', '.join(OOV_KINDS)})")
+
+
+def _engine_gain(kind: str, strength: float, t: np.ndarray, rpm: np.ndarray) -> np.ndarray:
+    if kind == "gain_falls_with_rpm":
+        return 1.0 - strength * np.clip((rpm - 745.0) / 1455.0, 0.0, None) ** 1.5
+    if kind == "time_drift":
+        return 1.0 - strength * t / max(float(t[-1]), 1e-9)
+    return np.ones_like(rpm)
+
+
+def _bent_command(kind: str, strength: float, u: np.ndarray) -> np.ndarray:
+    return u * (1.0 - strength * np.abs(u) ** 1.5) if kind == "loss_grows_with_u" else u
+
+
+def oov_table(t: np.ndarray, u: np.ndarray, rpm: np.ndarray, wheel: WheelParams, hidden: OutOfVocabulary, *,
+              effects: PlantEffects | None = None, seed: int = 0, noise: bool = True,
+              source: str = "simulated") -> tuple[LogTable, np.ndarray]:
+    """:func:`open_loop_table` with one out-of-vocabulary effect hidden in the plant
+    (``noise=False``: the true structure's own prediction, for scoring a fit against it)."""
+    t, u, rpm = (np.asarray(x, dtype=float) for x in (t, u, rpm))
+    omega = rpm / 60.0 * _engine_gain(hidden.kind, hidden.strength, t, rpm)
+    u_plant = _bent_command(hidden.kind, hidden.strength, u)
+    if hidden.kind != "speed_drag":
+        result = simulate_open_loop(u_plant, omega, [wheel], effects=effects, seed=seed, noise=noise)
+        y, v = result.y[:, 0], result.v[:, 0]
+    else:
+        y, v = _dragged(u_plant, omega, wheel, hidden.strength, effects, seed, noise)
+    columns = {"t": t, "u": u, "engine_rpm": rpm, "y": y, "v_ref": v}
+    return build_table(source, columns), v
+
+
+def _dragged(u: np.ndarray, omega: np.ndarray, wheel: WheelParams, strength: float,
+             effects: PlantEffects | None, seed: int, noise: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The core plant stepped at 0.1 s with the flow scaled by a drag of the last speed."""
+    from hydrodrive_ros.plant.encoder import speed_from_pulses
+    from hydrodrive_ros.plant.wheel_plant import Plant
+
+    encoder = EncoderParams()
+    plant = Plant([wheel], 0.1, sample_time=0.1, encoder=encoder, effects=effects, noise=noise, rng=seed)
+    n = len(u)
+    v = np.zeros(n)
+    pulses = np.zeros(n, dtype=np.int64)
+    for k in range(n - 1):
+        drag = 1.0 - strength * min(abs(v[k]) / 3.0, 1.0) ** 2
+        trace = plant.step(u[k], omega[k] * drag)
+        v[k + 1], pulses[k + 1] = trace.speed[0], trace.pulses[0]
+    return speed_from_pulses(np.diff(pulses, prepend=0), 0.1, encoder), v

@@ -52,6 +52,11 @@ MAX_LAG = 0.25  # s of wall time behind schedule after which the simulation slip
 # instead of bursting ahead, so the other nodes never see the clock jump past data they could not read.
 MAX_LAG_STEPS_SIM_TIME = 2
 
+# data-driven effects of a discrepancy model file (PlantEffects: static input map, operating-point gains)
+FAMILY_KEYS = tuple(k for k in PlantEffects.BOUNDS if k.startswith(("map_", "gain_")))
+FAMILY_SPECS = [Spec(f"effects.{k}", float(getattr(PlantEffects(), k)), "data-driven effect (PlantEffects)",
+                     max(PlantEffects.BOUNDS[k].lo, -1e6), min(PlantEffects.BOUNDS[k].hi, 1e6)) for k in FAMILY_KEYS]
+
 SPECS = [
     Spec("interface", "socketcan", "python-can interface", choices=INTERFACES, read_only=True),
     Spec("channel", "vcan0", "CAN channel", read_only=True),
@@ -73,6 +78,7 @@ SPECS = [
     Spec("effects.reverse_gain_ratio", 1.0, "reverse / forward flow gain", 0.01, 5.0),
     Spec("effects.rate_limit", 0.0, "swashplate slew limit, u per s (0: none)", 0.0, 1e6),
     Spec("effects.extra_delay", 0.0, "s of transport delay added to every wheel's delay", 0.0, 1.5, read_only=True),
+    *FAMILY_SPECS,
     Spec("publish_clock", False, "publish /clock and run on simulation time", read_only=True),
     Spec("time_scale", 1.0, "simulated s per wall s (with publish_clock)", 0.1, 100.0, read_only=True),
     Spec("diagnostics_period", 1.0, "s between diagnostics messages", 0.05, 60.0, read_only=True),
@@ -83,7 +89,8 @@ def effects_from(values: dict[str, Any]) -> PlantEffects:
     rate = values["effects.rate_limit"]
     return PlantEffects(deadzone=values["effects.deadzone"], saturation=values["effects.saturation"],
                         reverse_gain_ratio=values["effects.reverse_gain_ratio"],
-                        rate_limit=rate if rate > 0.0 else math.inf)
+                        rate_limit=rate if rate > 0.0 else math.inf,
+                        **{k: values[f"effects.{k}"] for k in FAMILY_KEYS})
 
 
 class PlantSimNode(Node):

@@ -2,7 +2,7 @@
 
 Chain per wheel (every array has one entry per wheel; batch arrays add time on axis 0):
 
-    u --pump stage--> u_eff --x omega--> dead time --eq. 1--> v (m/s) --integrate--> p (m)
+    u --pump stage--> u_eff --x omega gain(rpm)--> dead time --eq. 1--> v (m/s) --integrate--> p (m)
       --play (backlash)--> s (m) --|ds|, eq. 3 noise--> encoder pulse count
 
 ``step(u, omega)`` holds the command ``u`` and engine speed ``omega`` (rev/s) for one step of
@@ -22,7 +22,7 @@ from hydrodrive_ros.parameters import EncoderParams, PlantEffects, WheelParams
 from hydrodrive_ros.plant.backlash import play, play_step
 from hydrodrive_ros.plant.drive import DelayLine, FirstOrderLag, pole_at
 from hydrodrive_ros.plant.encoder import Encoder, accumulate
-from hydrodrive_ros.plant.pump import PumpStage
+from hydrodrive_ros.plant.pump import PumpStage, engine_gain
 
 # Plant.run works in blocks of about this many samples (wheels x steps), 1 MB per float array:
 # small enough for the cache and for the allocator to reuse the block temporaries.
@@ -93,7 +93,7 @@ class Plant:
         """Advance one step of ``dt`` with command ``u`` and engine speed ``omega`` (rev/s)."""
         u = np.broadcast_to(np.asarray(u, dtype=float), (self.n,))
         omega = np.broadcast_to(np.asarray(omega, dtype=float), (self.n,))
-        speed = self.lag.step(self.dead_time.step(self.pump.step(u) * omega))
+        speed = self.lag.step(self.dead_time.step(self.pump.step(u) * omega * engine_gain(self.pump.effects, omega)))
         self.position = self.position + speed * self.dt
         sensor = play_step(self.sensor, self.position, self.backlash)
         w = self.rng.standard_normal(self.n)
@@ -123,7 +123,10 @@ class Plant:
         return out
 
     def _run_block(self, u: np.ndarray, omega: np.ndarray, w: np.ndarray, out: PlantTrace, rows: slice) -> None:
-        speed = self.lag.run(self.dead_time.run(self.pump.run(u) * omega), out=out.speed[rows])
+        flow = self.pump.run(u) * omega
+        if self.pump.effects.gain_rpm_c1 or self.pump.effects.gain_rpm_c2:
+            flow = flow * engine_gain(self.pump.effects, omega)
+        speed = self.lag.run(self.dead_time.run(flow), out=out.speed[rows])
         # position[k] = position[k-1] + speed[k] dt, added in the order ``step`` adds
         position = out.position[rows]
         accumulate(self.position, np.multiply(speed, self.dt, out=position), out=position)
