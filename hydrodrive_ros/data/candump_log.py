@@ -15,9 +15,12 @@ gaps, reported with their reason.
 
 from __future__ import annotations
 
+import io
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+import can
 import numpy as np
 
 from hydrodrive_ros.can import candump
@@ -58,39 +61,94 @@ def looks_like_candump(path: str | Path) -> bool:
     return False
 
 
-def _collect(path: Path, can_map: CanMap, wheel: int) -> _Frames:
-    f = _Frames([], [], [], [], [], [], [], [], {})
+class _Lines:
+    """A text file as python-can's readers iterate it, counting lines (and skipping ``#`` comments
+    in candump logs, which python-can does not) so that an error can name the line."""
+
+    def __init__(self, handle, comments: bool) -> None:
+        self.handle, self.comments, self.line = handle, comments, 0
+
+    def __iter__(self):
+        return self
+
+    def __next__(self) -> str:
+        while True:
+            text = next(self.handle)
+            self.line += 1
+            if not (self.comments and text.lstrip().startswith("#")):
+                return text
+
+    def __getattr__(self, name: str):
+        return getattr(self.handle, name)
+
+
+def _reader(path: Path):
+    """python-can's reader for ``path`` (can.LogReader dispatches on the suffix; a file without a
+    known suffix but with candump content is read as candump -L)."""
+    suffix = path.suffix.lower()
     try:
-        handle = path.open()
+        if suffix in can.io.player.MESSAGE_READERS or suffix == ".gz":
+            return can.LogReader(path)
+        return can.io.CanutilsLogReader(path)
     except FileNotFoundError as exc:
         raise LogError(f"{path}: file not found") from exc
-    with handle:
-        for number, line in enumerate(handle, start=1):
-            if not line.strip() or line.lstrip().startswith("#"):
-                continue
-            msg = candump.parse_line(line, f"{path}: line {number}")
-            if msg.is_error_frame or msg.is_remote_frame:
-                f.other += 1
-                continue
+    except Exception as exc:  # python-can's readers raise their own types for broken files
+        raise LogError(f"{path}: not a readable CAN log: {' '.join(str(exc).split())}") from exc
+
+
+def messages(path: str | Path) -> Iterator[tuple[str, can.Message]]:
+    """(where, message) of every frame of a CAN log, read through python-can's io; ``where`` is
+    "line N" for text formats and "message N" for binary ones. A malformed line is a LogError
+    naming file and line."""
+    path = Path(path)
+    reader = _reader(path)
+    text = isinstance(getattr(reader, "file", None), io.TextIOBase)
+    if text:
+        reader.file = _Lines(reader.file, comments=isinstance(reader, can.io.CanutilsLogReader))
+    count = 0
+    try:
+        iterator = iter(reader)
+        while True:
             try:
-                frame = can_map.decode_message(msg)
-            except FrameDropped as drop:
-                key = f"{drop.kind} {drop.index + 1} {drop.reason}"
-                f.dropped[key] = f.dropped.get(key, 0) + 1
-                continue
-            if isinstance(frame, CommandFrame) and frame.index == wheel:
-                f.cmd_t.append(msg.timestamp)
-                f.cmd_u.append(float(duties_to_command(frame.duty_a, frame.duty_b)))
-                f.cmd_line.append(number)
-            elif isinstance(frame, EncoderFrame) and frame.index == wheel:
-                f.enc_t.append(msg.timestamp)
-                f.enc_count.append(frame.count)
-                f.enc_ms.append(frame.sample_time_ms)
-            elif isinstance(frame, EngineSpeed):
-                f.eng_t.append(msg.timestamp)
-                f.eng_rpm.append(frame.rpm if frame.valid else np.nan)
-            else:
-                f.other += 1
+                msg = next(iterator)
+            except StopIteration:
+                return
+            except Exception as exc:
+                where = f"line {reader.file.line}" if text else f"after message {count}"
+                kind = type(reader).__name__.removesuffix("Reader")
+                raise LogError(f"{path}: {where}: not a valid {kind} line ({' '.join(str(exc).split())})") from exc
+            count += 1
+            yield (f"line {reader.file.line}" if text else f"message {count}"), msg
+    finally:
+        reader.stop()
+
+
+def _collect(path: Path, can_map: CanMap, wheel: int) -> _Frames:
+    f = _Frames([], [], [], [], [], [], [], [], {})
+    for where, msg in messages(path):
+        number = int(where.split()[1])
+        if msg.is_error_frame or msg.is_remote_frame:
+            f.other += 1
+            continue
+        try:
+            frame = can_map.decode_message(msg)
+        except FrameDropped as drop:
+            key = f"{drop.kind} {drop.index + 1} {drop.reason}"
+            f.dropped[key] = f.dropped.get(key, 0) + 1
+            continue
+        if isinstance(frame, CommandFrame) and frame.index == wheel:
+            f.cmd_t.append(msg.timestamp)
+            f.cmd_u.append(float(duties_to_command(frame.duty_a, frame.duty_b)))
+            f.cmd_line.append(number)
+        elif isinstance(frame, EncoderFrame) and frame.index == wheel:
+            f.enc_t.append(msg.timestamp)
+            f.enc_count.append(frame.count)
+            f.enc_ms.append(frame.sample_time_ms)
+        elif isinstance(frame, EngineSpeed):
+            f.eng_t.append(msg.timestamp)
+            f.eng_rpm.append(frame.rpm if frame.valid else np.nan)
+        else:
+            f.other += 1
     return f
 
 

@@ -59,6 +59,8 @@ class DiscrepancySettings:
     max_rounds: int = 4
     y_min: float = 0.3
     warmup_s: float = WARMUP_S
+    max_fit_samples: int = 18000  # longer logs: rounds on evenly spread chunks, final scores on everything
+    chunk_samples: int = 6000
     unexplained_margin: float = 1.0  # fit points short of the noise floor that make a part "unexplained"
     neutral_sigmas: float = 2.0  # an effect within this many standard errors of neutral is not named
 
@@ -418,6 +420,27 @@ def _verdict(wf: Workflow, baseline: Evaluation, final: Evaluation, excitation: 
     return Verdict(k, n_noise, floor_fit, floor_fit - baseline.fit_percent, gap, unexplained, excitation)
 
 
+def chunked(table: LogTable, max_samples: int, chunk: int) -> LogTable:
+    """``table`` itself, or for a long log ``max_samples // chunk`` chunks of ``chunk`` rows spread
+    evenly over it, each a contiguous part of its own (in time order, so the later chunks are the
+    held-out ones)."""
+    if table.used_samples <= max_samples:
+        return table
+    count = max(max_samples // chunk, 2)
+    starts = np.linspace(0, len(table) - chunk, count).astype(int)
+    rows, parts = [], []
+    for a in starts:
+        for pa, pb in table.parts:
+            lo, hi = max(pa, a), min(pb, a + chunk)
+            if hi - lo >= chunk // 4:
+                parts.append((sum(len(r) for r in rows), sum(len(r) for r in rows) + hi - lo))
+                rows.append(np.arange(lo, hi))
+    index = np.concatenate(rows)
+    v_ref = table.v_ref[index] if table.v_ref is not None else None
+    return LogTable(table.source, table.t[index], table.u[index], table.engine_rpm[index], table.y[index], v_ref,
+                    table.sample_time, parts, list(table.gaps), list(table.notes))
+
+
 def run_discrepancy(table: LogTable, model: WheelModel, *, settings: DiscrepancySettings | None = None,
                     encoder: EncoderParams | None = None,
                     progress: Callable[[str], None] | None = None,
@@ -432,7 +455,13 @@ def run_discrepancy(table: LogTable, model: WheelModel, *, settings: Discrepancy
     k0 = wf.k_noise_of(base_pred, model.wheel.k_noise)
     sigma0 = wf.sigma_for(base_pred, k0)
     baseline = wf.evaluate([params], [2], sigma0)[0]
-    checks = verdict.excitation(table.u, table.engine_rpm, wf.split.fit, wf.split.holdout)
+    full = wf
+    sub = chunked(table, s.max_fit_samples, s.chunk_samples)
+    if sub is not table:
+        say(f"discrepancy: long log: rounds on {len(sub.parts)} chunks of {s.chunk_samples} samples "
+            "spread over it; the final model is scored on all of it")
+        wf = Workflow(sub, s, encoder or EncoderParams())
+    checks = verdict.excitation(table.u, table.engine_rpm, full.split.fit, full.split.holdout)
     skipped = {n: why for n in s.candidates if (why := verdict.not_excited(n, checks))}
     for name, why in skipped.items():
         say(f"discrepancy: not trying {name}: {why}")
@@ -458,17 +487,19 @@ def run_discrepancy(table: LogTable, model: WheelModel, *, settings: Discrepancy
     current, pruned = _prune(wf, current, accepted, model, say) if accepted else (current, [])
     names = [c.name for c in accepted if c.accepted]
     model_out = effects.to_model({**current, "k_noise": model.wheel.k_noise}) if names else model
-    final_params = _data_fixed(effects.model_params(model_out), model_out, table, wf.split.fit)
-    final = wf.evaluate([final_params], [_free(names)], sigma0)[0]
-    k_final = wf.k_noise_of(final.y_hat, model.wheel.k_noise)
+    final_params = _data_fixed(effects.model_params(model_out), model_out, table, full.split.fit)
+    refit = rounds[-1].reference.params if rounds else None
+    final, reference = (full.evaluate([final_params, refit], [_free(names), _free(names)], sigma0) if refit
+                        else (full.evaluate([final_params], [_free(names)], sigma0)[0], None))
+    k_final = full.k_noise_of(final.y_hat, model.wheel.k_noise)
     if model_out is not model:
         model_out = effects.to_model({**effects.model_params(model_out), "k_noise": round(k_final, 4)})
     # both signatures against the noise level of the final model: the best estimate there is
-    baseline_diag = wf.diagnostics(baseline.y_hat, wf.sigma_for(baseline.y_hat, k_final))
-    final_diag = wf.diagnostics(final.y_hat, wf.sigma_for(final.y_hat, k_final))
-    result = DiscrepancyResult(table, wf.split, s, model, model_out, baseline, final, rounds, sigma0,
+    baseline_diag = full.diagnostics(baseline.y_hat, full.sigma_for(baseline.y_hat, k_final))
+    final_diag = full.diagnostics(final.y_hat, full.sigma_for(final.y_hat, k_final))
+    result = DiscrepancyResult(table, full.split, s, model, model_out, baseline, final, rounds, sigma0,
                                baseline_diag, final_diag, k0)
-    result.verdict = _verdict(wf, baseline, final, excitation, rounds[-1].reference if rounds else None)
+    result.verdict = _verdict(full, baseline, final, excitation, reference)
     result.verdict.pruned = pruned
     return result
 

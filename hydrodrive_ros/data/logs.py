@@ -1,4 +1,5 @@
-"""Open any supported log as a LogTable: CSV (.csv), candump (.log / candump content), rosbag2 directory."""
+"""Open any supported log as a LogTable: CSV (.csv), CAN logs through python-can (.log candump, .asc,
+.blf, .trc, python-can .csv, ...), rosbag2 directory."""
 
 from __future__ import annotations
 
@@ -8,9 +9,20 @@ from hydrodrive_ros.data import candump_log, csv_log, rosbag_log
 from hydrodrive_ros.data.log_table import LogError, LogTable
 from hydrodrive_ros.parameters import EncoderParams
 
+CAN_SUFFIXES = (".log", ".candump", ".asc", ".blf", ".trc", ".mf4", ".db", ".gz")  # read through python-can
+
+
+def _python_can_csv(path: Path) -> bool:
+    """True for python-can's CSV format (header timestamp,arbitration_id,...) rather than a table log."""
+    try:
+        with path.open(errors="replace") as fh:
+            return fh.readline().replace(" ", "").lower().startswith("timestamp,arbitration_id")
+    except OSError:
+        return False
+
 
 def kind_of(path: str | Path) -> str:
-    """'csv', 'candump' or 'rosbag', from the extension or, failing that, the content."""
+    """'csv', 'candump' (any CAN log python-can reads) or 'rosbag', from the extension or the content."""
     path = Path(path)
     if not path.exists():
         raise LogError(f"{path}: file not found")
@@ -20,8 +32,8 @@ def kind_of(path: str | Path) -> str:
         raise LogError(f"{path}: a directory but not a rosbag2 recording (no metadata.yaml)")
     suffix = path.suffix.lower()
     if suffix == ".csv":
-        return "csv"
-    if suffix in (".log", ".candump", ".asc") or candump_log.looks_like_candump(path):
+        return "candump" if _python_can_csv(path) else "csv"
+    if suffix in CAN_SUFFIXES or candump_log.looks_like_candump(path):
         return "candump"
     if path.name == "metadata.yaml":
         return "rosbag"

@@ -27,12 +27,14 @@ def open_loop_table(t: np.ndarray, u: np.ndarray, rpm: np.ndarray, wheel: WheelP
 
 def write_bus_log(path: str | Path, u: np.ndarray, rpm: np.ndarray, wheel: WheelParams, *,
                   effects: PlantEffects | None = None, seed: int = 0, substeps: int = 10,
-                  encoder: EncoderParams | None = None, t0: float = 1_700_000_000.0) -> int:
+                  encoder: EncoderParams | None = None, t0: float = 1_700_000_000.0,
+                  python_can: bool = False) -> int:
     """A candump log of the bus for open-loop commands: the core plant inside the CAN tractor model.
 
     The plant (wheel on pump 1) steps at 0.1 s / ``substeps`` as plant_sim does; the commands go
     out as pump command frames every 0.1 s; encoder and EEC1 frames come from TractorSim.
-    Returns the number of frames written.
+    Returns the number of frames written. ``python_can``: written by python-can's own writer for
+    the suffix (can.Logger: CanutilsLogWriter for .log with its R/T flag, .asc, .blf, .trc, .csv).
     """
     from hydrodrive_ros.can.can_map import CanMap
     from hydrodrive_ros.can.candump import write
@@ -57,7 +59,15 @@ def write_bus_log(path: str | Path, u: np.ndarray, rpm: np.ndarray, wheel: Wheel
             for msg in tractor.step(t0 + k * 0.1 + (j + 1) * dt):
                 msg.timestamp = t0 + k * 0.1 + (j + 1) * dt
                 frames.append(msg)
-    return write(path, frames, "vcan0")
+    if not python_can:
+        return write(path, frames, "vcan0")
+    import can
+
+    with can.Logger(str(path)) as logger:
+        for msg in frames:
+            msg.channel = "vcan0" if Path(path).suffix.lower() == ".log" else 0
+            logger.on_message_received(msg)
+    return len(frames)
 
 
 # ---- out-of-vocabulary truths --------------------------------------------------------------------
