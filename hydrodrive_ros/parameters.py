@@ -129,7 +129,7 @@ class PlantEffects(Validated):
     The data-driven effects a discrepancy run may add to a model file (data/effects.py FAMILIES):
     a static input map (odd, monotone, piecewise linear through (map_u_i, map_g_i map_u_i) and
     (1, 1); all map_g_i = 1: off) and operating-point gains K (1 + c1 x + c2 x^2) with
-    x = (rpm - gain_rpm_ref) / 1000 (gain_rpm_*) or x = |u| - 0.5 (gain_u_*).
+    x = (rpm - gain_rpm_ref) / 1000 (gain_rpm_*) or x = |u| (gain_u_*).
     """
 
     deadzone: float = 0.0

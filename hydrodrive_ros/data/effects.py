@@ -14,7 +14,7 @@ plus named command-side effects:
 Besides the physical effects, two data-driven families (FAMILIES) are tried after them, named for
 what they are: a static input map (odd, monotone, piecewise linear through knots at quantiles of
 the logged |u|; its parameters are the gains u_eff / u at the knots, 1 at |u| = 1) and an
-operating-point-dependent gain, K (1 + c1 x + c2 x^2) with x = (rpm - ref) / 1000 or x = |u| - 0.5.
+operating-point-dependent gain, K (1 + c1 x + c2 x^2) with x = (rpm - ref) / 1000 or x = |u|.
 
 Every parameter is a column: a batch of m parameter sets is simulated in one pass (time on
 axis 0, candidates on axis 1), which is what makes grid searches cheap.
@@ -105,7 +105,7 @@ FAMILIES: dict[str, Effect] = {e.name: e for e in (
            "flow gain as K (1 + c1 x + c2 x^2), x = (rpm - gain_rpm_ref) / 1000",
            family="operating_point_gain", fixed=("gain_rpm_ref",)),
     Effect("gain_vs_command", _gain_specs("gain_u"),
-           "flow gain as K (1 + c1 x + c2 x^2), x = |u| - 0.5 (a loss or gain growing with the command)",
+           "flow gain as K (1 + c1 x + c2 x^2), x = |u| (a loss or gain growing with the command)",
            family="operating_point_gain"),
 )}
 EFFECTS.update(FAMILIES)
@@ -203,7 +203,7 @@ def effective_command(u: np.ndarray, p: Mapping[str, np.ndarray], dt: float) -> 
     sat = p["saturation"][np.newaxis, :]
     x = np.minimum(np.maximum(x, -sat), sat)
     x = input_map(x, p)
-    x = x * operating_gain(np.abs(x) - 0.5, p["gain_u_c1"], p["gain_u_c2"])
+    x = x * operating_gain(np.abs(x), p["gain_u_c1"], p["gain_u_c2"])
     x = _rate_limited(x, p["rate_limit"], dt)
     return np.where(x < 0.0, p["reverse_gain_ratio"][np.newaxis, :] * x, x)
 

@@ -171,7 +171,7 @@ def family_shape(result: DiscrepancyResult, name: str, bins: int = 12) -> dict:
         if name == "input_map":
             shape = effects.input_map(grid[:, None], one)[:, 0] / grid
         else:
-            shape = effects.operating_gain(grid[:, None] - 0.5, one["gain_u_c1"], one["gain_u_c2"])[:, 0]
+            shape = effects.operating_gain(grid[:, None], one["gain_u_c1"], one["gain_u_c2"])[:, 0]
     edges = np.unique(np.quantile(x[use], np.linspace(0, 1, bins + 1))) if use.any() else np.zeros(0)
     centres, asked = [], []
     for a, b in itertools.pairwise(edges):

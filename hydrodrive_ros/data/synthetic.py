@@ -13,6 +13,7 @@ import numpy as np
 
 from hydrodrive_ros.data.log_table import LogTable, build_table
 from hydrodrive_ros.parameters import EncoderParams, PlantEffects, WheelParams
+from hydrodrive_ros.plant.pwm import quantise
 from hydrodrive_ros.sim.closed_loop import simulate_open_loop
 
 
@@ -72,9 +73,9 @@ def write_bus_log(path: str | Path, u: np.ndarray, rpm: np.ndarray, wheel: Wheel
 
 # ---- out-of-vocabulary truths --------------------------------------------------------------------
 # Effects the discrepancy vocabulary (data/effects.py) does not have, hidden in the core plant by
-# changing what it is fed: the plant multiplies the effective command by the engine speed, so a
-# gain that depends on the engine speed or on time is an engine speed scaled before the plant, and
-# a loss growing with |u| is a command bent before it. The log keeps the true u and engine speed.
+# changing what it is fed: the plant multiplies the effective command by the engine speed before
+# the dead time, so a gain that depends on the engine speed, on time or on the (quantised) command
+# is a factor on the engine speed it is fed. The log keeps the true u and engine speed.
 # A speed-dependent drag needs the plant's own speed, so it steps the plant sample by sample.
 # The shapes are deliberately not those of the data-driven families (no polynomial, no knots).
 
@@ -99,16 +100,16 @@ class OutOfVocabulary:
             raise ValueError(f"unknown out-of-vocabulary effect {self.kind!r} (known: {', '.join(OOV_KINDS)})")
 
 
-def _engine_gain(kind: str, strength: float, t: np.ndarray, rpm: np.ndarray) -> np.ndarray:
+def _flow_gain(kind: str, strength: float, t: np.ndarray, u: np.ndarray, rpm: np.ndarray) -> np.ndarray:
+    """Factor on the flow u_eff * omega: the plant multiplies the two before the dead time, so a
+    factor on omega acts on the quantised command exactly as a bend of the pump's output would."""
+    if kind == "loss_grows_with_u":
+        return 1.0 - strength * np.abs(quantise(u)) ** 1.5
     if kind == "gain_falls_with_rpm":
         return 1.0 - strength * np.clip((rpm - 745.0) / 1455.0, 0.0, None) ** 1.5
     if kind == "time_drift":
         return 1.0 - strength * t / max(float(t[-1]), 1e-9)
     return np.ones_like(rpm)
-
-
-def _bent_command(kind: str, strength: float, u: np.ndarray) -> np.ndarray:
-    return u * (1.0 - strength * np.abs(u) ** 1.5) if kind == "loss_grows_with_u" else u
 
 
 def oov_table(t: np.ndarray, u: np.ndarray, rpm: np.ndarray, wheel: WheelParams, hidden: OutOfVocabulary, *,
@@ -117,13 +118,12 @@ def oov_table(t: np.ndarray, u: np.ndarray, rpm: np.ndarray, wheel: WheelParams,
     """:func:`open_loop_table` with one out-of-vocabulary effect hidden in the plant
     (``noise=False``: the true structure's own prediction, for scoring a fit against it)."""
     t, u, rpm = (np.asarray(x, dtype=float) for x in (t, u, rpm))
-    omega = rpm / 60.0 * _engine_gain(hidden.kind, hidden.strength, t, rpm)
-    u_plant = _bent_command(hidden.kind, hidden.strength, u)
+    omega = rpm / 60.0 * _flow_gain(hidden.kind, hidden.strength, t, u, rpm)
     if hidden.kind != "speed_drag":
-        result = simulate_open_loop(u_plant, omega, [wheel], effects=effects, seed=seed, noise=noise)
+        result = simulate_open_loop(u, omega, [wheel], effects=effects, seed=seed, noise=noise)
         y, v = result.y[:, 0], result.v[:, 0]
     else:
-        y, v = _dragged(u_plant, omega, wheel, hidden.strength, effects, seed, noise)
+        y, v = _dragged(u, omega, wheel, hidden.strength, effects, seed, noise)
     columns = {"t": t, "u": u, "engine_rpm": rpm, "y": y, "v_ref": v}
     return build_table(source, columns), v
 

@@ -99,4 +99,4 @@ class PumpStage:
         """Swashplate position the servo aims for: PWM grid, dead band, end stop, static map, gain(|u|)."""
         fx = self.effects
         x = static_map(end_stop(deadzone(quantise(u), fx.deadzone), fx.saturation), *fx.map_knots)
-        return x * polynomial_gain(np.abs(x) - 0.5, fx.gain_u_c1, fx.gain_u_c2)
+        return x * polynomial_gain(np.abs(x), fx.gain_u_c1, fx.gain_u_c2)

@@ -1,0 +1,93 @@
+"""Past the vocabulary: effects hidden in the truth plant that no physical candidate has.
+
+The hidden shapes (data/synthetic.py OutOfVocabulary) are not those of the data-driven families
+(no polynomial, no knots): a family is only credited for approximating them as well as the true
+structure does. Effects no family can express must leave an ``unexplained`` verdict that points
+at the right signal.
+"""
+
+import numpy as np
+import pytest
+
+from hydrodrive_ros.data import effects
+from hydrodrive_ros.data.discrepancy import (
+    Candidate,
+    DiscrepancySettings,
+    Evaluation,
+    Workflow,
+    _prune,
+    chunked,
+    run_discrepancy,
+)
+from hydrodrive_ros.data.identification import nrmse_fit
+from hydrodrive_ros.data.synthetic import OutOfVocabulary, oov_table
+from hydrodrive_ros.parameters import EncoderParams, WheelModel
+
+
+def run(kind, strength, wheel, ten_minutes, seed):
+    hidden = OutOfVocabulary(kind, strength)
+    table, _ = oov_table(*ten_minutes, wheel, hidden, seed=seed)
+    clean, _ = oov_table(*ten_minutes, wheel, hidden, seed=seed, noise=False)
+    result = run_discrepancy(table, WheelModel(wheel))
+    ho = result.split.holdout
+    return result, nrmse_fit(table.y[ho], clean.y[ho])
+
+
+@pytest.mark.parametrize("kind, strength, wheel_name, family, names", [
+    ("gain_falls_with_rpm", 0.25, "wheel_2", "operating_point_gain", {"gain_vs_engine_speed"}),
+    ("loss_grows_with_u", 0.25, "wheel_4", None, {"gain_vs_command", "input_map"}),
+])
+def test_out_of_vocabulary_effect_is_modelled_by_its_family(kind, strength, wheel_name, family, names, system,
+                                                            ten_minutes):
+    result, true_fit = run(kind, strength, system.wheels[wheel_name], ten_minutes, seed=61)
+    assert result.effect_names and result.effect_names[0] in names
+    assert all(effects.EFFECTS[n].family != "physical" for n in result.effect_names)  # no stand-in physics
+    assert family is None or effects.EFFECTS[result.effect_names[0]].family == family
+    assert result.final.fit_percent >= true_fit - 2.5
+    assert result.unexplained is None  # at the noise floor now
+    # the fitted shape falls where the hidden one does
+    p = effects.model_params(result.model_out)
+    one = {k: np.array([v]) for k, v in p.items()}
+    if kind == "gain_falls_with_rpm":
+        g = effects.operating_gain((np.array([[745.0], [2200.0]]) - p["gain_rpm_ref"]) / 1000.0,
+                                   one["gain_rpm_c1"], one["gain_rpm_c2"])[:, 0]
+        assert g[1] / g[0] == pytest.approx(1.0 - strength, abs=0.05)
+    else:
+        u = np.array([[0.2], [1.0]])
+        g = effects.effective_command(u[:, 0], one, 0.1)[:, 0] / np.rint(u[:, 0] * 255) * 255
+        assert g[1] / g[0] == pytest.approx((1.0 - strength) / (1.0 - strength * 0.2 ** 1.5), abs=0.05)
+
+
+@pytest.mark.parametrize("kind, strength, top", [("time_drift", 0.2, "time"), ("speed_drag", 0.3, "speed")])
+def test_inexpressible_effect_is_reported_unexplained_where_it_lives(kind, strength, top, wheel1, ten_minutes):
+    result, true_fit = run(kind, strength, wheel1, ten_minutes, seed=62)
+    u = result.unexplained
+    assert u is not None and u["gap_percent"] > result.settings.unexplained_margin
+    assert u["regimes"][0]["signal"] == top
+    assert u["regimes"][0]["strength"] > u["regimes"][1]["strength"]
+    assert u["windows"] and true_fit - result.final.fit_percent > 1.0
+
+
+def test_near_neutral_effect_is_not_named(wheel1, ten_minutes):
+    from hydrodrive_ros.data.synthetic import open_loop_table
+
+    table, _ = open_loop_table(*ten_minutes, wheel1, seed=63)
+    wf = Workflow(table, DiscrepancySettings(), EncoderParams())
+    model = WheelModel(wheel1)
+    current = {**effects.model_params(model), "reverse_gain_ratio": 0.999}
+    ev = Evaluation(current, 3, 0.0, 0.0, 0.0, 0.0, np.zeros(1), np.zeros(1))
+    cand = Candidate("gain_asymmetry", ev, 50.0, 40.0, accepted=True)
+    out, pruned = _prune(wf, current, [cand], model, lambda _m: None)
+    assert not cand.accepted and pruned[0]["name"] == "gain_asymmetry"
+    assert out["reverse_gain_ratio"] == 1.0
+
+
+def test_long_log_rounds_run_on_chunks(wheel1):
+    from hydrodrive_ros.data.experiment import excitation_for
+    from hydrodrive_ros.data.synthetic import open_loop_table
+
+    table, _ = open_loop_table(*excitation_for(3600.0), wheel1, seed=64)
+    sub = chunked(table, 18000, 6000)
+    assert len(sub.parts) == 3 and sub.used_samples == 18000
+    assert np.all(np.diff(sub.t) > 0)  # time order kept: the later chunk is the held-out one
+    assert chunked(table, 36000, 6000) is table
