@@ -26,19 +26,15 @@ def open_loop_table(t: np.ndarray, u: np.ndarray, rpm: np.ndarray, wheel: WheelP
     return build_table(source, columns), result.v[:, 0]
 
 
-def write_bus_log(path: str | Path, u: np.ndarray, rpm: np.ndarray, wheel: WheelParams, *,
-                  effects: PlantEffects | None = None, seed: int = 0, substeps: int = 10,
-                  encoder: EncoderParams | None = None, t0: float = 1_700_000_000.0,
-                  python_can: bool = False) -> int:
-    """A candump log of the bus for open-loop commands: the core plant inside the CAN tractor model.
+def bus_frames(u: np.ndarray, rpm: np.ndarray, wheel: WheelParams, *, effects: PlantEffects | None = None,
+               seed: int = 0, substeps: int = 10, encoder: EncoderParams | None = None,
+               t0: float = 1_700_000_000.0) -> list:
+    """The bus traffic (can.Message list) for open-loop commands: the core plant in the CAN tractor model.
 
     The plant (wheel on pump 1) steps at 0.1 s / ``substeps`` as plant_sim does; the commands go
     out as pump command frames every 0.1 s; encoder and EEC1 frames come from TractorSim.
-    Returns the number of frames written. ``python_can``: written by python-can's own writer for
-    the suffix (can.Logger: CanutilsLogWriter for .log with its R/T flag, .asc, .blf, .trc, .csv).
     """
     from hydrodrive_ros.can.can_map import CanMap
-    from hydrodrive_ros.can.candump import write
     from hydrodrive_ros.can.pump_link import CommandSender
     from hydrodrive_ros.can.tractor import EngineProfile, TractorSim
     from hydrodrive_ros.plant.wheel_plant import Plant
@@ -60,6 +56,15 @@ def write_bus_log(path: str | Path, u: np.ndarray, rpm: np.ndarray, wheel: Wheel
             for msg in tractor.step(t0 + k * 0.1 + (j + 1) * dt):
                 msg.timestamp = t0 + k * 0.1 + (j + 1) * dt
                 frames.append(msg)
+    return frames
+
+
+def write_frames(path: str | Path, frames: list, *, python_can: bool = False) -> int:
+    """Write bus frames as a candump -L log (hydrodrive's writer) or, ``python_can``, with python-can's
+    own writer for the suffix (can.Logger: CanutilsLogWriter for .log with its R/T flag, .asc,
+    .blf, .trc, .csv). Returns the number of frames written."""
+    from hydrodrive_ros.can.candump import write
+
     if not python_can:
         return write(path, frames, "vcan0")
     import can
@@ -69,6 +74,15 @@ def write_bus_log(path: str | Path, u: np.ndarray, rpm: np.ndarray, wheel: Wheel
             msg.channel = "vcan0" if Path(path).suffix.lower() == ".log" else 0
             logger.on_message_received(msg)
     return len(frames)
+
+
+def write_bus_log(path: str | Path, u: np.ndarray, rpm: np.ndarray, wheel: WheelParams, *,
+                  effects: PlantEffects | None = None, seed: int = 0, substeps: int = 10,
+                  encoder: EncoderParams | None = None, t0: float = 1_700_000_000.0,
+                  python_can: bool = False) -> int:
+    """A log of the bus for open-loop commands (:func:`bus_frames`, :func:`write_frames`)."""
+    frames = bus_frames(u, rpm, wheel, effects=effects, seed=seed, substeps=substeps, encoder=encoder, t0=t0)
+    return write_frames(path, frames, python_can=python_can)
 
 
 # ---- out-of-vocabulary truths --------------------------------------------------------------------

@@ -10,9 +10,9 @@ from hydrodrive_ros.cli import main
 from hydrodrive_ros.data.candump_log import read_log
 from hydrodrive_ros.data.experiment import excitation_for
 from hydrodrive_ros.data.log_table import LogError
-from hydrodrive_ros.data.logs import kind_of
+from hydrodrive_ros.data.logs import kind_of, load_log
 from hydrodrive_ros.data.report import write_model
-from hydrodrive_ros.data.synthetic import write_bus_log
+from hydrodrive_ros.data.synthetic import bus_frames, write_bus_log, write_frames
 from hydrodrive_ros.parameters import PlantEffects, WheelModel
 
 
@@ -72,3 +72,37 @@ def test_workflow_names_the_hidden_deadzone_on_the_bus_log(deadzone_bus_log, whe
     assert data["effects"][0]["parameters_final"]["deadzone"] == pytest.approx(0.08, rel=0.3)
     assert data["final"]["fit_percent"] > data["baseline"]["fit_percent"] + 5
     assert "missing effect: deadzone" in capsys.readouterr().out
+
+
+@pytest.fixture(scope="module")
+def frames(wheel1):
+    t, u, rpm = excitation_for(90.0)
+    return bus_frames(u, rpm, wheel1, seed=5)
+
+
+@pytest.mark.parametrize("suffix", [".log", ".asc", ".blf", ".trc", ".csv"])
+def test_logs_written_by_python_can_load_like_candump(frames, suffix, tmp_path):
+    """CanutilsLogWriter's trailing R/T flag, Vector .asc, .blf, .trc and python-can CSV: all
+    read through can.LogReader into the same table as hydrodrive's own candump log."""
+    ours = tmp_path / "ours.log"
+    write_frames(ours, frames)
+    theirs = tmp_path / f"theirs{suffix}"
+    write_frames(theirs, frames, python_can=True)
+    if suffix == ".log":
+        assert theirs.read_text().splitlines()[0].endswith(" R")
+    assert kind_of(theirs) == "candump"
+    a, b = load_log(ours, min_duration=30.0), load_log(theirs, min_duration=30.0)
+    assert len(a) == len(b) > 850
+    np.testing.assert_allclose(b.u, a.u)
+    np.testing.assert_allclose(b.y, a.y, atol=1e-6)
+    np.testing.assert_allclose(b.engine_rpm, a.engine_rpm)
+
+
+def test_bad_line_of_a_python_can_log_names_file_and_line(frames, tmp_path):
+    path = tmp_path / "bad.log"
+    write_frames(path, frames[:50], python_can=True)
+    lines = path.read_text().splitlines()
+    lines[6] = "(1700000000.5) vcan0 12G#00 R"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(LogError, match=r"bad.log: line 7: not a valid CanutilsLog line"):
+        read_log(path)

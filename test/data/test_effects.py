@@ -93,3 +93,48 @@ def test_every_candidate_of_the_issue_exists_with_its_parameter():
     for name, key in expected.items():
         assert effects.EFFECTS[name].keys == (key,)
     assert set(PlantEffects.BOUNDS) <= effects.EFFECT_KEYS
+
+
+FAMILY_EFFECTS = {"map_u1": 0.1, "map_u2": 0.3, "map_u3": 0.5, "map_u4": 0.7, "map_g1": 0.5, "map_g2": 1.2,
+                  "map_g3": 1.1, "map_g4": 1.05, "gain_rpm_c1": -0.2, "gain_rpm_c2": 0.05, "gain_rpm_ref": 1400.0,
+                  "gain_u_c1": -0.1, "gain_u_c2": -0.2, "deadzone": 0.03}
+
+
+def test_core_plant_simulates_a_model_with_data_driven_effects(wheel1):
+    """A refitted model file runs in the core Plant (PlantEffects) exactly as the workflow's model."""
+    rng = np.random.default_rng(4)
+    u = np.repeat(rng.uniform(-1, 1, 100), 20)
+    rpm = np.repeat(rng.choice([745.0, 1500.0, 2200.0], 10), 200)
+    model = effects.model_from_file_mapping({**WheelModel(wheel1).to_mapping(), **FAMILY_EFFECTS}, "m.yaml")
+    truth = simulate_open_loop(u, rpm / 60, [wheel1], effects=PlantEffects(**model.effects), noise=False)
+    pred = effects.simulate(u, rpm / 60, effects.columns([effects.model_params(model)]))
+    np.testing.assert_allclose(pred.v[:, 0], truth.v[:, 0], atol=1e-12)
+    plain = simulate_open_loop(u, rpm / 60, [wheel1], noise=False)
+    assert np.max(np.abs(plain.v - truth.v)) > 0.3  # and the effects do change the plant
+
+
+def test_family_shapes():
+    base = {k: np.array([v]) for k, v in effects.NEUTRAL.items()}
+    u = np.array([-1.0, -0.3, 0.1, 0.3, 0.5, 1.0])
+    q = np.rint(u * 255) / 255
+    np.testing.assert_allclose(effects.input_map(q[:, None], base)[:, 0], q)  # neutral: identity
+    bent = {**base, "map_g1": np.array([0.5]), "map_g2": np.array([0.9])}
+    out = effects.input_map(q[:, None], bent)[:, 0]
+    assert out[2] == pytest.approx(0.5 * q[2], rel=1e-6) and out[-1] == pytest.approx(1.0)
+    assert out[0] == -out[-1] and np.all(np.diff(out) > 0)  # odd and monotone
+    g = effects.operating_gain(np.array([[0.0], [1.0]]), np.array([-0.3]), np.array([0.1]))[:, 0]
+    np.testing.assert_allclose(g, [1.0, 0.8])
+
+
+def test_family_model_keys_are_validated_and_written_with_their_knots():
+    base = {"K": 0.16, "a": 0.7, "backlash": 0.7}
+    with pytest.raises(ParameterError, match=r"knots must increase"):
+        effects.model_from_file_mapping({**base, "map_u1": 0.5, "map_u2": 0.4, "map_g1": 1.1}, "m.yaml")
+    with pytest.raises(ParameterError, match=r"m.yaml.map_u1"):
+        effects.model_from_file_mapping({**base, "map_u1": 1.5}, "m.yaml")
+    params = {**effects.model_params(WheelModel(effects.model_from_file_mapping(base, "m").wheel)),
+              "gain_rpm_c1": -0.1, "gain_rpm_ref": 1200.0}
+    model = effects.to_model(params)
+    assert model.effects == {"gain_rpm_ref": 1200.0, "gain_rpm_c1": -0.1, "gain_rpm_c2": 0.0}
+    assert effects.EFFECTS["input_map"].family == "static_input_map"
+    assert {e.family for e in effects.FAMILIES.values()} == {"static_input_map", "operating_point_gain"}
