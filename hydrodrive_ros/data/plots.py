@@ -172,10 +172,14 @@ def family_shape(result: DiscrepancyResult, name: str, bins: int = 12) -> dict:
             shape = effects.input_map(grid[:, None], one)[:, 0] / grid
         else:
             shape = effects.operating_gain(grid[:, None], one["gain_u_c1"], one["gain_u_c2"])[:, 0]
-    edges = np.unique(np.quantile(x[use], np.linspace(0, 1, bins + 1))) if use.any() else np.zeros(0)
+    levels = np.unique(np.round(x[use], 1))
+    if len(levels) <= bins:  # a few engine speeds: one point per speed
+        groups = [use & (np.round(x, 1) == level) for level in levels]
+    else:
+        edges = np.unique(np.quantile(x[use], np.linspace(0, 1, bins + 1)))
+        groups = [use & (x >= a) & (x <= b) for a, b in itertools.pairwise(edges)]
     centres, asked = [], []
-    for a, b in itertools.pairwise(edges):
-        m = use & (x >= a) & (x <= b)
+    for m in groups:
         if m.sum() >= 20:
             centres.append(float(np.mean(x[m])))
             asked.append(float(np.sum(t.y[m] * y0[m]) / np.sum(y0[m] ** 2)))
@@ -204,7 +208,8 @@ def plot_families(result: DiscrepancyResult, out: str | Path) -> dict[str, Path]
         ax.axhline(1.0, color="k", lw=0.8, ls="--", label="neutral")
         ax.set_xlabel(shape["variable"])
         ax.set_ylabel("gain factor" if name != "input_map" else "u_eff / u")
-        ax.set_title(f"{shape['family']}: {name} (removes {shape['rms_removed_m_s']:.3f} m/s RMS residual)")
+        ax.set_title(f"{shape['family']}: {name}\nremoves {shape['rms_removed_m_s']:.3f} m/s of RMS residual",
+                     fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
         fig.tight_layout()

@@ -1,12 +1,44 @@
-"""The workflows benchmark runs (quick mode) and reports measured times and the effect found."""
-
-import argparse
+"""The workflows benchmark: its fleet of held-out cases, how each case is judged, and a small fleet
+run end to end (the full benchmark is ``./run bench --only workflows``)."""
 
 from bench import bench_workflows
+from hydrodrive_ros.data.report import write_model
+from hydrodrive_ros.parameters import WheelModel
 
 
-def test_quick_benchmark_rows():
-    rows = bench_workflows.run(argparse.Namespace(quick=True))
-    assert [r["workflow"] for r in rows] == ["identify", "discrepancy"]
-    assert all(r["wall_s"] > 0 and r["log_s"] == 180.0 for r in rows)
-    assert "deadzone" in rows[1]["result"]
+def test_fleet_cases_cover_every_kind_in_proportion():
+    cases = bench_workflows._fleet_cases(100)
+    labels = [label for _, label, _ in cases]
+    assert len(cases) == 100 and len({stem for stem, _, _ in cases}) == 100
+    assert labels.count("null") == 20
+    for kind in (*bench_workflows.VOCABULARY, *bench_workflows.EXPRESSIBLE, *bench_workflows.INEXPRESSIBLE):
+        assert labels.count(kind) >= 6
+    assert len({label for _, label, _ in bench_workflows._fleet_cases(4)}) == 4
+
+
+def test_judging_a_case():
+    ok = {"status": "ok", "effects": [], "unexplained_gap_percent": None, "unexplained_top_regime": None,
+          "fit_after_percent": 94.0}
+    judge = bench_workflows._judge
+    assert judge("null", ok, 94.0)
+    assert not judge("null", {**ok, "unexplained_gap_percent": 3.0}, 94.0)
+    dz = {**ok, "effects": [{"name": "deadzone", "parameters": {"deadzone": 0.083}}]}
+    assert judge("deadzone", dz, 94.0) and not judge("saturation", dz, 94.0)
+    assert not judge("deadzone", {**dz, "effects": [{"name": "deadzone", "parameters": {"deadzone": 0.1}}]}, 94.0)
+    fam = {**ok, "effects": [{"name": "gain_vs_engine_speed", "parameters": {}}]}
+    assert judge("gain_falls_with_rpm", fam, 96.0) and not judge("gain_falls_with_rpm", fam, 97.0)
+    assert judge("time_drift", {**ok, "unexplained_top_regime": "time"}, 94.0)
+    assert not judge("speed_drag", {**ok, "unexplained_top_regime": "time"}, 94.0)
+    assert not judge("null", {"status": "failed"}, 94.0)
+
+
+def test_small_fleet_rows(tmp_path, wheel1):
+    model = tmp_path / "model.yaml"
+    write_model(model, WheelModel(wheel1))
+    rows = bench_workflows._fleet(tmp_path, 4, 120.0, model, wheel1)
+    serial, parallel = rows[0], rows[1]
+    assert serial["workflow"] == "fleet --jobs 1" and parallel["ratio_to_serial"] > 0
+    assert "same effects as serial in 4/4 logs" == parallel["result"]
+    accuracy = {r["workflow"]: r for r in rows[2:]}
+    assert len(accuracy) == 4 and all(isinstance(r["met"], bool) for r in accuracy.values())
+    assert accuracy["accuracy: null"]["right"] == 1
