@@ -83,6 +83,20 @@ plant_sim:
       reverse_gain_ratio: 1.0
       rate_limit: 0.0             # u per s, 0 = none
       extra_delay: 0.0            # s added to every wheel's delay
+      # data-driven effects of a discrepancy model file (off; see PlantEffects, ./run demo --plant-model):
+      map_u1: 0.2                 # static input map: knots |u| ...
+      map_u2: 0.4
+      map_u3: 0.6
+      map_u4: 0.8
+      map_g1: 1.0                 # ... and u_eff / u there (all 1: off)
+      map_g2: 1.0
+      map_g3: 1.0
+      map_g4: 1.0
+      gain_rpm_c1: 0.0            # flow gain x (1 + c1 x + c2 x^2), x = (rpm - gain_rpm_ref) / 1000
+      gain_rpm_c2: 0.0
+      gain_rpm_ref: 1500.0        # rpm
+      gain_u_c1: 0.0              # flow gain x (1 + c1 |u| + c2 u^2)
+      gain_u_c2: 0.0
     publish_clock: false          # true: publish /clock, others use_sim_time
     time_scale: 1.0               # sim s per wall s (needs publish_clock)
     diagnostics_period: 1.0

@@ -38,6 +38,8 @@ def test_discrepancy_on_a_matching_model_names_nothing(clean_log, tmp_path, whee
     assert main(["discrepancy", str(clean_log), "--model", str(model), "--report", str(report), "--quiet"]) == 0
     data = json.loads((report / "report.json").read_text())
     assert data["effects"] == [] and data["conclusion"].startswith("no missing effect")
+    assert data["unexplained"] is None and data["noise_floor"]["final_gap_percent"] < 1.0
+    assert data["noise_floor"]["k_noise"] == pytest.approx(wheel1.k_noise, rel=0.2)
     assert data["rejected"] and all("reason" in r and "score" in r for r in data["rejected"])
     assert {"fit_percent"} <= set(data["baseline"]) and {"fit_percent"} <= set(data["final"])
     assert "no missing effect" in (report / "summary.md").read_text().lower()
@@ -85,3 +87,47 @@ def test_user_errors_are_one_line(argv, message, tmp_path, clean_log, capsys):
     err = capsys.readouterr().err
     errors = [line for line in err.splitlines() if "error:" in line]
     assert len(errors) == 1 and message in errors[0] and "Traceback" not in err
+
+
+def test_out_of_vocabulary_effect_through_the_cli(tmp_path, wheel1, ten_minutes, capsys):
+    """A gain falling with engine speed: named under its family, its shape plotted, written to
+    model.yaml; the refitted model is a model file the next run finds complete."""
+    from hydrodrive_ros.data.synthetic import OutOfVocabulary, oov_table
+
+    table, _ = oov_table(*ten_minutes, wheel1, OutOfVocabulary("gain_falls_with_rpm", 0.3), seed=33)
+    log = tmp_path / "rpm.csv"
+    write_log(log, table.t, table.u, table.engine_rpm, table.y)
+    model = tmp_path / "model.yaml"
+    write_model(model, WheelModel(wheel1))
+    report = tmp_path / "rep"
+    assert main(["discrepancy", str(log), "--model", str(model), "--report", str(report), "--quiet"]) == 0
+    data = json.loads((report / "report.json").read_text())
+    assert data["effects"][0]["name"] == "gain_vs_engine_speed"
+    assert data["effects"][0]["family"] == "operating_point_gain"
+    assert (report / "family_gain_vs_engine_speed.png").stat().st_size > 10_000
+    assert "gain_vs_engine_speed" in (report / "summary.md").read_text()
+    out_model = yaml.safe_load((report / "model.yaml").read_text())
+    assert out_model["gain_rpm_c1"] < 0 and out_model["gain_rpm_ref"] > 0
+    assert "missing effect: gain_vs_engine_speed" in capsys.readouterr().out
+    assert main(["discrepancy", str(log), "--model", str(report / "model.yaml"), "--report", str(tmp_path / "r2"),
+                 "--quiet", "--no-plots"]) == 0
+    again = json.loads((tmp_path / "r2" / "report.json").read_text())
+    assert again["effects"] == [] and again["unexplained"] is None
+
+
+def test_unexplained_is_printed_and_in_the_summary(tmp_path, wheel1, ten_minutes, capsys):
+    from hydrodrive_ros.data.synthetic import OutOfVocabulary, oov_table
+
+    table, _ = oov_table(*ten_minutes, wheel1, OutOfVocabulary("time_drift", 0.2), seed=34)
+    log = tmp_path / "drift.csv"
+    write_log(log, table.t, table.u, table.engine_rpm, table.y)
+    model = tmp_path / "model.yaml"
+    write_model(model, WheelModel(wheel1))
+    assert main(["discrepancy", str(log), "--model", str(model), "--report", str(tmp_path / "r"), "--quiet",
+                 "--no-plots"]) == 0
+    data = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert data["unexplained"]["regimes"][0]["signal"] == "time"
+    assert "NOT explained" in data["conclusion"] and "time" in data["conclusion"]
+    assert "no missing effect" not in data["conclusion"]
+    assert "unexplained:" in capsys.readouterr().out
+    assert "Unexplained" in (tmp_path / "r" / "summary.md").read_text()

@@ -91,3 +91,19 @@ def test_long_log_rounds_run_on_chunks(wheel1):
     assert len(sub.parts) == 3 and sub.used_samples == 18000
     assert np.all(np.diff(sub.t) > 0)  # time order kept: the later chunk is the held-out one
     assert chunked(table, 36000, 6000) is table
+
+
+def test_poorly_excited_log_says_so_instead_of_naming(wheel1):
+    from hydrodrive_ros.data.synthetic import open_loop_table
+    from hydrodrive_ros.parameters import PlantEffects
+
+    n = 1500
+    t, u, rpm = np.arange(n) * 0.1, np.where(np.arange(n) < 30, 0.0, 0.6), np.full(n, 1500.0)
+    table, _ = open_loop_table(t, u, rpm, wheel1, effects=PlantEffects(deadzone=0.08), seed=65)
+    result = run_discrepancy(table, WheelModel(wheel1))
+    assert result.effect_names == [] and result.verdict.excitation["poorly_excited"]
+    from hydrodrive_ros.data.report import discrepancy_report
+
+    report = discrepancy_report(result)
+    assert "too poorly excited" in report["conclusion"] and "no missing effect" not in report["conclusion"]
+    assert "reversals" in report["excitation"]["skipped"]["backlash"]
