@@ -19,6 +19,8 @@ import argparse
 import contextlib
 import io
 import json
+import os
+import resource
 import tempfile
 import time
 from dataclasses import replace
@@ -45,12 +47,25 @@ EXPRESSIBLE = {"gain_falls_with_rpm": ("gain_vs_engine_speed",), "loss_grows_wit
 INEXPRESSIBLE = {"time_drift": "time", "speed_drag": "speed"}
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and its finished children (the fleet's worker processes)."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def _timed(argv: list[str]) -> tuple[float, int]:
+    """Wall time of one CLI run; its CPU time and the load average go to ``LAST`` (the machine is
+    shared: a wall time far above the CPU time means other processes had the cores)."""
     out = io.StringIO()
-    start = time.perf_counter()
+    cpu, start = _cpu(), time.perf_counter()
     with contextlib.redirect_stdout(out):
         code = main(argv)  # progress goes to stderr as for the user
-    return time.perf_counter() - start, code
+    wall = time.perf_counter() - start
+    LAST.update(cpu_s=round(_cpu() - cpu, 2), load_avg_1min=round(os.getloadavg()[0], 2))
+    return wall, code
+
+
+LAST: dict[str, float] = {}
 
 
 def _fleet_cases(count: int) -> list[tuple[str, str, object]]:
@@ -120,19 +135,20 @@ def _fleet(tmp: Path, count: int, duration: float, model: Path, wheel) -> list[d
         table, clean, _ = _simulate(label, t, u, rpm, wheel, seed=1000 + i)
         write_log(logs / f"{stem}.csv", table.t, table.u, table.engine_rpm, table.y)
         truths[stem] = (label, table, clean)
-    walls = {}
+    walls, usage = {}, {}
     for jobs in (1, 2):
         walls[jobs], code = _timed(["discrepancy", str(logs), "--model", str(model), "--report",
                                     str(tmp / f"fleet_j{jobs}"), "--jobs", str(jobs), "--no-plots", "--quiet"])
+        usage[jobs] = dict(LAST)
         if code != 0:
             raise RuntimeError(f"fleet run with --jobs {jobs} failed with exit code {code}")
     fleet = json.loads((tmp / "fleet_j2" / "fleet.json").read_text())
     serial = json.loads((tmp / "fleet_j1" / "fleet.json").read_text())
     same = [a["effects"] == b["effects"] for a, b in zip(fleet["rows"], serial["rows"], strict=True)]
     ratio = walls[2] / walls[1]
-    rows = [{"workflow": "fleet --jobs 1", "log_s": duration, "logs": count, "wall_s": round(walls[1], 2),
+    rows = [{"workflow": "fleet --jobs 1", "log_s": duration, "logs": count, "wall_s": round(walls[1], 2), **usage[1],
              "target": "", "met": None, "result": f"{serial['ok']}/{serial['logs']} analysed"},
-            {"workflow": "fleet --jobs 2", "log_s": duration, "logs": count, "wall_s": round(walls[2], 2),
+            {"workflow": "fleet --jobs 2", "log_s": duration, "logs": count, "wall_s": round(walls[2], 2), **usage[2],
              "ratio_to_serial": round(ratio, 3), "target": f"<= {TARGETS['fleet_ratio']} x serial",
              "met": ratio <= TARGETS["fleet_ratio"],
              "result": f"same effects as serial in {sum(same)}/{len(same)} logs"}]
@@ -169,13 +185,13 @@ def run(args: argparse.Namespace) -> list[dict]:
         write_log(log, table.t, table.u, table.engine_rpm, table.y, v)
         model = tmp / "model.yaml"
         t_id, _ = _timed(["identify", str(log), "--out", str(model), "--report", str(tmp / "id")])
-        rows.append({"workflow": "identify", "log_s": duration, "wall_s": round(t_id, 2),
+        rows.append({"workflow": "identify", "log_s": duration, "wall_s": round(t_id, 2), **LAST,
                      "target": f"< {TARGETS['identify']:g} s", "met": t_id < TARGETS["identify"],
                      "result": "model.yaml"})
         t_d, _ = _timed(["discrepancy", str(log), "--model", str(model), "--report", str(tmp / "d")])
         report = json.loads((tmp / "d" / "report.json").read_text())
         names = ", ".join(e["name"] for e in report["effects"]) or "none"
-        rows.append({"workflow": "discrepancy", "log_s": duration, "wall_s": round(t_d, 2),
+        rows.append({"workflow": "discrepancy", "log_s": duration, "wall_s": round(t_d, 2), **LAST,
                      "target": f"< {TARGETS['discrepancy']:g} s", "met": t_d < TARGETS["discrepancy"],
                      "result": f"effects: {names}; fit {report['baseline']['fit_percent']:.1f} -> "
                                f"{report['final']['fit_percent']:.1f} %"})
@@ -189,7 +205,7 @@ def run(args: argparse.Namespace) -> list[dict]:
         report = json.loads((tmp / "long" / "report.json").read_text())
         names = ", ".join(f"{e['name']} {e['parameters_final']}" for e in report["effects"]) or "none"
         rows.append({"workflow": "discrepancy long log", "log_s": long_s, "samples": len(big),
-                     "wall_s": round(t_big, 2), "target": f"<= {TARGETS['discrepancy_8h']:g} s",
+                     "wall_s": round(t_big, 2), **LAST, "target": f"<= {TARGETS['discrepancy_8h']:g} s",
                      "met": t_big <= TARGETS["discrepancy_8h"],
                      "result": f"effects: {names}; fit {report['baseline']['fit_percent']:.1f} -> "
                                f"{report['final']['fit_percent']:.1f} %"})

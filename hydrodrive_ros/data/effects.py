@@ -178,6 +178,9 @@ def columns(param_sets: Sequence[Mapping[str, float]]) -> dict[str, np.ndarray]:
     return {k: np.array([float(p.get(k, NEUTRAL.get(k, 0.0))) for p in param_sets]) for k in keys}
 
 
+NARROW = 12  # up to this many columns the recursions run as a float loop per column
+
+
 def _rate_limited(target: np.ndarray, rate: np.ndarray, dt: float) -> np.ndarray:
     """Slew-limited copy of ``target`` (steps, m), starting from 0; inf rate = no limit."""
     cols = np.flatnonzero(np.isfinite(rate))
@@ -186,10 +189,19 @@ def _rate_limited(target: np.ndarray, rate: np.ndarray, dt: float) -> np.ndarray
     max_step = rate[cols] * dt
     limited = target[:, cols]
     out = np.empty_like(limited)
-    state = np.zeros(len(cols))
-    for k in range(limited.shape[0]):  # the slew limit is a recursion in time
-        state = state + np.minimum(np.maximum(limited[k] - state, -max_step), max_step)
-        out[k] = state
+    if len(cols) <= NARROW:  # a float recursion per column: far fewer numpy calls
+        for j, step in enumerate(max_step.tolist()):
+            state, col = 0.0, []
+            for x in limited[:, j].tolist():
+                d = x - state
+                state += step if d > step else (-step if d < -step else d)
+                col.append(state)
+            out[:, j] = col
+    else:
+        state = np.zeros(len(cols))
+        for k in range(limited.shape[0]):  # the slew limit is a recursion in time
+            state = state + np.minimum(np.maximum(limited[k] - state, -max_step), max_step)
+            out[k] = state
     target = target.copy()
     target[:, cols] = out
     return target
@@ -219,8 +231,8 @@ def input_map(x: np.ndarray, p: Mapping[str, np.ndarray]) -> np.ndarray:
     xs = np.concatenate([np.zeros((1, m)), knots_u, np.ones((1, m))])
     ys = np.maximum.accumulate(np.concatenate([np.zeros((1, m)), g * knots_u, np.ones((1, m))]), axis=0)
     mag = np.abs(x)
-    out = np.empty_like(x)
-    for j in range(m):
+    out = mag.copy()
+    for j in np.flatnonzero(np.any(g != 1.0, axis=0)):  # identity columns stay as they are
         out[:, j] = np.interp(mag[:, j], xs[:, j], ys[:, j])
         slope = (ys[-1, j] - ys[-2, j]) / (xs[-1, j] - xs[-2, j])
         over = mag[:, j] > 1.0
@@ -266,6 +278,23 @@ def wheel_speed(u: np.ndarray, omega: np.ndarray, p: Mapping[str, np.ndarray], d
     return np.take_along_axis(padded, rows, axis=0)
 
 
+def _play_narrow(position: np.ndarray, backlash: np.ndarray) -> np.ndarray:
+    """backlash.play from a centred sensor for a few columns: a plain float recursion per column,
+    which for long logs is many times faster than numpy's per-row calls on tiny rows."""
+    out = np.empty_like(position)
+    for j in range(position.shape[1]):
+        half = 0.5 * float(backlash[j])
+        sensor = 0.0
+        col = []
+        append = col.append
+        for p in position[:, j].tolist():
+            lo, hi = p - half, p + half
+            sensor = lo if sensor < lo else (hi if sensor > hi else sensor)
+            append(sensor)
+        out[:, j] = col
+    return out
+
+
 def simulate(u: np.ndarray, omega: np.ndarray, p: Mapping[str, np.ndarray], dt: float = 0.1,
              *, sensor: bool = True) -> Prediction:
     """Simulate m parameter columns on one contiguous stretch of commands ``u`` and ``omega`` (rev/s).
@@ -279,7 +308,8 @@ def simulate(u: np.ndarray, omega: np.ndarray, p: Mapping[str, np.ndarray], dt: 
     if not sensor:
         return Prediction(v, np.abs(v))
     position = np.cumsum(v, axis=0) * dt
-    s = play(position, p["backlash"], np.zeros(v.shape[1]))
+    s = _play_narrow(position, p["backlash"]) if v.shape[1] <= NARROW else play(position, p["backlash"],
+                                                                              np.zeros(v.shape[1]))
     y = np.abs(np.diff(s, axis=0, prepend=np.zeros((1, v.shape[1])))) / dt
     return Prediction(v, y)
 

@@ -100,7 +100,7 @@ def plot_discrepancy(result: DiscrepancyResult, out: str | Path) -> dict[str, Pa
     ax.set_xlabel("t, s")
     ax.set_ylabel("chi2 per sample (10 s)")
     ax.set_title("Where the residual concentrates in time")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper right")
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
     paths["residual_windows"] = out / "residual_windows.png"

@@ -31,12 +31,10 @@ def _after(events: np.ndarray, samples: int) -> np.ndarray:
 def reversals(u: np.ndarray) -> np.ndarray:
     """True where the command's sign differs from its last non-zero sign (zeros in between ignored)."""
     sign = np.sign(u)
-    last = 0.0
+    nonzero = np.flatnonzero(sign)
     out = np.zeros(len(u), dtype=bool)
-    for k, s in enumerate(sign):
-        if s != 0:
-            out[k] = last != 0 and s != last
-            last = s
+    s = sign[nonzero]
+    out[nonzero[1:]] = s[1:] != s[:-1]
     return out
 
 
