@@ -148,8 +148,8 @@ def plot_identification(idn: Identification, table: LogTable, out: str | Path) -
 
 def family_shape(result: DiscrepancyResult, name: str, bins: int = 12) -> dict:
     """The fitted shape of data-driven effect ``name`` as a gain factor over its variable, and the
-    factor the data asks for per bin: sum(y y0) / sum(y0^2) of the final model without the effect
-    (y0) on samples with the sensor gap closed, divided by the model's own factor there."""
+    factor the data asks for per bin: sum(y y0) / sum(y0^2) against the final model without the
+    effect (y0), on samples where the command has held for 1 s and the wheel moves."""
     from hydrodrive_ros.data import effects
 
     t = result.table
@@ -158,7 +158,9 @@ def family_shape(result: DiscrepancyResult, name: str, bins: int = 12) -> dict:
     without = {**params, **{k: effects.NEUTRAL[k] for k in effect.keys}}
     pred = effects.simulate_parts(t.u, t.omega, t.parts, effects.columns([params, without]), t.sample_time)
     y_with, y0 = pred.y[:, 0], pred.y[:, 1]
-    use = (result.split.fit | result.split.holdout) & (y0 > 0.3) & (np.abs(pred.v[:, 0]) > 0.3)
+    held = np.concatenate([[False], np.abs(np.diff(t.u)) < 1e-9])
+    settled = np.convolve(held, np.ones(10), mode="full")[:len(held)] >= 10  # command held for 1 s
+    use = (result.split.fit | result.split.holdout) & (y0 > 0.3) & (np.abs(pred.v[:, 0]) > 0.3) & settled
     one = {k: np.array([v]) for k, v in params.items()}
     if name == "gain_vs_engine_speed":
         x, label = t.engine_rpm, "engine speed, rpm"
