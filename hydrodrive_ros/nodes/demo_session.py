@@ -38,7 +38,7 @@ import yaml
 
 from hydrodrive_ros.can.candump import CandumpWriter
 from hydrodrive_ros.loop.setpoint_guard import GuardParams, guard_profile
-from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_system, read_yaml
+from hydrodrive_ros.parameters import DEFAULT_CONFIG, PlantEffects, load_system, read_yaml
 from hydrodrive_ros.sim.closed_loop import simulate_closed_loop
 from hydrodrive_ros.sim.demo_plots import plot_demo
 from hydrodrive_ros.sim.demo_record import DemoRecorder, summarize_demo
@@ -46,7 +46,7 @@ from hydrodrive_ros.sim.setpoint_schedule import SetpointSchedule
 from hydrodrive_ros.sim.summary import summarize
 
 NODE_NAMES = ("plant_sim", "can_bridge", "controller")
-EFFECT_NAMES = ("deadzone", "saturation", "reverse_gain_ratio", "rate_limit", "extra_delay")
+EFFECT_NAMES = (*PlantEffects.BOUNDS, "extra_delay")  # plant_sim effects.*: deadzone ... map_g1, gain_rpm_c1
 EXECUTOR_MODES = ("single", "threads")
 STOP_ORDER = ("controller", "can_bridge", "plant_sim")  # controller neutral first, the pump side last
 
