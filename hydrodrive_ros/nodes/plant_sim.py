@@ -54,7 +54,12 @@ MAX_LAG_STEPS_SIM_TIME = 2
 
 # data-driven effects of a discrepancy model file (PlantEffects: static input map, operating-point gains)
 FAMILY_KEYS = tuple(k for k in PlantEffects.BOUNDS if k.startswith(("map_", "gain_")))
-FAMILY_SPECS = [Spec(f"effects.{k}", float(getattr(PlantEffects(), k)), "data-driven effect (PlantEffects)",
+FAMILY_MEANING = {"map_u": "static input map: |u| of knot {}", "map_g": "static input map: u_eff / u at knot {}",
+                  "gain_rpm_c": "flow gain x (1 + c1 x + c2 x^2), x = (rpm - gain_rpm_ref) / 1000: c{}",
+                  "gain_rpm_ref": "rpm, reference of the flow gain over engine speed",
+                  "gain_u_c": "flow gain x (1 + c1 |u| + c2 u^2): c{}"}
+FAMILY_SPECS = [Spec(f"effects.{k}", float(getattr(PlantEffects(), k)),
+                     FAMILY_MEANING.get(k, FAMILY_MEANING.get(k.rstrip("1234"), "")).format(k[-1]),
                      max(PlantEffects.BOUNDS[k].lo, -1e6), min(PlantEffects.BOUNDS[k].hi, 1e6)) for k in FAMILY_KEYS]
 
 SPECS = [
