@@ -294,7 +294,8 @@ class _Refit:
 
 
 def _pick(candidates: list[Candidate], need: float) -> Candidate | None:
-    """Best penalised score; a data-driven family only where it beats every physical candidate."""
+    """Best penalised score among the physical candidates that pass; the data-driven families only
+    in a round where no physical candidate passes (they are tried after the vocabulary)."""
     for c in candidates:
         if c.delta_score <= 0:
             c.reason = "penalised held-out score not better than the reference"
@@ -304,11 +305,7 @@ def _pick(candidates: list[Candidate], need: float) -> Candidate | None:
     if not passing:
         return None
     physical = [c for c in passing if effects.EFFECTS[c.name].family == "physical"]
-    best = max(passing, key=lambda c: c.delta_score)
-    if physical:
-        best_physical = max(physical, key=lambda c: c.delta_score)
-        if best_physical.delta_score >= best.delta_score:
-            best = best_physical
+    best = max(physical or passing, key=lambda c: c.delta_score)
     for c in passing:
         if c is not best:
             c.reason = f"beaten by {best.name} this round"
