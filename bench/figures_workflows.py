@@ -63,7 +63,7 @@ def main() -> int:
             for png in (tmp / kind).glob("family_*.png"):
                 shutil.copy(png, OUT / f"{kind}_{png.name}")
             if un:
-                shutil.copy(tmp / kind / "residual_signatures.png", OUT / f"{kind}_residual_signatures.png")
+                shutil.copy(tmp / kind / "unexplained.png", OUT / f"{kind}_unexplained.png")
     (OUT / "discrepancy_families.json").write_text(json.dumps(summary, indent=2))
     print(f"wrote {OUT}")
     return 0

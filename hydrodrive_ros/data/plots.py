@@ -107,6 +107,7 @@ def plot_discrepancy(result: DiscrepancyResult, out: str | Path) -> dict[str, Pa
     fig.savefig(paths["residual_windows"], dpi=110)
     plt.close(fig)
     paths.update(plot_families(result, out))
+    paths.update(plot_unexplained(result, out))
     return paths
 
 
@@ -219,3 +220,32 @@ def plot_families(result: DiscrepancyResult, out: str | Path) -> dict[str, Path]
         fig.savefig(paths[f"family_{name}"], dpi=110)
         plt.close(fig)
     return paths
+
+
+def plot_unexplained(result: DiscrepancyResult, out: str | Path) -> dict[str, Path]:
+    """``unexplained.png`` when the verdict has an unexplained part: the strength of every regime
+    signal, and the residual's bin means over the strongest one."""
+    u = result.unexplained
+    if not u or not u["regimes"]:
+        return {}
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+    names = [r["signal"] for r in u["regimes"]]
+    axes[0].barh(names, [r["strength"] for r in u["regimes"]], color="C3")
+    axes[0].invert_yaxis()
+    axes[0].set_xlabel("strength: share of the residual's variance its bins explain")
+    axes[0].set_title(f"Unexplained: {u['gap_percent']:.1f} points short of the noise floor "
+                      f"({u['floor_fit_percent']:.1f} %)", fontsize=10)
+    top = u["regimes"][0]
+    bins = top["bins"]
+    axes[1].bar(range(len(bins)), [b["mean_z"] for b in bins], color="C0")
+    axes[1].set_xticks(range(len(bins)), [b["range"] for b in bins], rotation=35, ha="right", fontsize=7)
+    axes[1].axhline(0.0, color="k", lw=0.8)
+    axes[1].set_ylabel("mean residual / noise sigma")
+    axes[1].set_title(f"Residual over {top['signal']} (the strongest regime)", fontsize=10)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = Path(out) / "unexplained.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return {"unexplained": path}

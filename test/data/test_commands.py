@@ -123,10 +123,10 @@ def test_unexplained_is_printed_and_in_the_summary(tmp_path, wheel1, ten_minutes
     write_log(log, table.t, table.u, table.engine_rpm, table.y)
     model = tmp_path / "model.yaml"
     write_model(model, WheelModel(wheel1))
-    assert main(["discrepancy", str(log), "--model", str(model), "--report", str(tmp_path / "r"), "--quiet",
-                 "--no-plots"]) == 0
+    assert main(["discrepancy", str(log), "--model", str(model), "--report", str(tmp_path / "r"), "--quiet"]) == 0
     data = json.loads((tmp_path / "r" / "report.json").read_text())
     assert data["unexplained"]["regimes"][0]["signal"] == "time"
+    assert (tmp_path / "r" / "unexplained.png").stat().st_size > 10_000
     assert "NOT explained" in data["conclusion"] and "time" in data["conclusion"]
     assert "no missing effect" not in data["conclusion"]
     assert "unexplained:" in capsys.readouterr().out
