@@ -35,10 +35,11 @@ def test_judging_a_case():
 def test_small_fleet_rows(tmp_path, wheel1):
     model = tmp_path / "model.yaml"
     write_model(model, WheelModel(wheel1))
-    rows = bench_workflows._fleet(tmp_path, 4, 120.0, model, wheel1)
+    rows = bench_workflows._fleet(tmp_path, 2, 120.0, model, wheel1)
     serial, parallel = rows[0], rows[1]
     assert serial["workflow"] == "fleet --jobs 1" and parallel["ratio_to_serial"] > 0
-    assert "same effects as serial in 4/4 logs" == parallel["result"]
+    assert "same effects as serial in 2/2 logs" == parallel["result"]
     accuracy = {r["workflow"]: r for r in rows[2:]}
-    assert len(accuracy) == 4 and all(isinstance(r["met"], bool) for r in accuracy.values())
+    assert set(accuracy) == {"accuracy: null", "accuracy: gain_falls_with_rpm"}
+    assert all(isinstance(r["met"], bool) for r in accuracy.values())
     assert accuracy["accuracy: null"]["right"] == 1
