@@ -63,6 +63,7 @@ class DiscrepancySettings:
     chunk_samples: int = 6000
     unexplained_margin: float = 1.0  # fit points short of the noise floor that make a part "unexplained"
     neutral_sigmas: float = 2.0  # an effect within this many standard errors of neutral is not named
+    family_factor: float = 2.0  # a family must gain more than this times the best physical candidate
 
 
 @dataclass
@@ -293,9 +294,11 @@ class _Refit:
         return {sp.name: math.sqrt(max(cov[i, i], 0.0)) for i, sp in enumerate(specs)}
 
 
-def _pick(candidates: list[Candidate], need: float) -> Candidate | None:
-    """Best penalised score among the physical candidates that pass; the data-driven families only
-    in a round where no physical candidate passes (they are tried after the vocabulary)."""
+def _pick(candidates: list[Candidate], need: float, family_factor: float = 2.0) -> Candidate | None:
+    """Best penalised score among the candidates that pass, where a data-driven family is chosen
+    over the best physical candidate only if its penalised gain is more than ``family_factor``
+    times the physical one's: a flexible family always fits a little better, so the physical
+    effect wins when it explains about as well (and the families come after the vocabulary)."""
     for c in candidates:
         if c.delta_score <= 0:
             c.reason = "penalised held-out score not better than the reference"
@@ -305,7 +308,11 @@ def _pick(candidates: list[Candidate], need: float) -> Candidate | None:
     if not passing:
         return None
     physical = [c for c in passing if effects.EFFECTS[c.name].family == "physical"]
-    best = max(physical or passing, key=lambda c: c.delta_score)
+    best = max(passing, key=lambda c: c.delta_score)
+    if physical:
+        best_physical = max(physical, key=lambda c: c.delta_score)
+        if best.delta_score <= family_factor * best_physical.delta_score:
+            best = best_physical  # the physical effect explains as well, or at least 1/family_factor of it
     for c in passing:
         if c is not best:
             c.reason = f"beaten by {best.name} this round"
@@ -338,7 +345,7 @@ def _round(wf: Workflow, number: int, current: dict[str, float], accepted_names:
     candidates = [Candidate(name, ev, reference.chi2_holdout - ev.chi2_holdout, reference.score - ev.score)
                   for name, ev in zip(remaining, cands, strict=True)]
     floor = wf.noise_floor(y_cur, k, sigma)
-    best = _pick(candidates, s.margin * floor)
+    best = _pick(candidates, s.margin * floor, s.family_factor)
     if best is not None:
         best.accepted, best.reason = True, "best penalised held-out score, above the noise-floor margin"
     return Round(number, k, reference, candidates, best.name if best else None, floor), best
