@@ -9,7 +9,9 @@ stderr; the others go on.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import multiprocessing as mp
 import os
 import sys
 import threading
@@ -137,13 +139,35 @@ class ProgressBar:
         self.stream.flush()
 
 
+# Worker processes are started fresh (spawn) with one BLAS thread each: the batch is parallel over
+# logs, and N workers with a BLAS pool each of all cores would oversubscribe the machine.
+SINGLE_THREAD_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+@contextlib.contextmanager
+def _environment(values: dict[str, str]):
+    old = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def _pool(jobs: Sequence[LogJob], workers: int) -> Iterable[dict]:
     if workers <= 1 or len(jobs) <= 1:
         for job in jobs:
             yield analyse_log(job)
         return
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
-        for future in as_completed([pool.submit(analyse_log, job) for job in jobs]):
+    with _environment(SINGLE_THREAD_ENV):
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=mp.get_context("spawn"))
+        futures = [pool.submit(analyse_log, job) for job in jobs]  # workers start here, with the env above
+    with pool:
+        for future in as_completed(futures):
             yield future.result()
 
 
