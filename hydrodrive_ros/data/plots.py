@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import matplotlib
@@ -99,12 +100,14 @@ def plot_discrepancy(result: DiscrepancyResult, out: str | Path) -> dict[str, Pa
     ax.set_xlabel("t, s")
     ax.set_ylabel("chi2 per sample (10 s)")
     ax.set_title("Where the residual concentrates in time")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper right")
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
     paths["residual_windows"] = out / "residual_windows.png"
     fig.savefig(paths["residual_windows"], dpi=110)
     plt.close(fig)
+    paths.update(plot_families(result, out))
+    paths.update(plot_unexplained(result, out))
     return paths
 
 
@@ -142,3 +145,107 @@ def plot_identification(idn: Identification, table: LogTable, out: str | Path) -
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return {"identification": path}
+
+
+def family_shape(result: DiscrepancyResult, name: str, bins: int = 12) -> dict:
+    """The fitted shape of data-driven effect ``name`` as a gain factor over its variable, and the
+    factor the data asks for per bin: sum(y y0) / sum(y0^2) against the final model without the
+    effect (y0), on samples where the command has held for 1 s and the wheel moves."""
+    from hydrodrive_ros.data import effects
+
+    t = result.table
+    params = effects.model_params(result.model_out)
+    effect = effects.EFFECTS[name]
+    without = {**params, **{k: effects.NEUTRAL[k] for k in effect.keys}}
+    pred = effects.simulate_parts(t.u, t.omega, t.parts, effects.columns([params, without]), t.sample_time)
+    y_with, y0 = pred.y[:, 0], pred.y[:, 1]
+    held = np.concatenate([[False], np.abs(np.diff(t.u)) < 1e-9])
+    settled = np.convolve(held, np.ones(10), mode="full")[:len(held)] >= 10  # command held for 1 s
+    use = (result.split.fit | result.split.holdout) & (y0 > 0.3) & (np.abs(pred.v[:, 0]) > 0.3) & settled
+    one = {k: np.array([v]) for k, v in params.items()}
+    if name == "gain_vs_engine_speed":
+        x, label = t.engine_rpm, "engine speed, rpm"
+        grid = np.linspace(x[use].min(), x[use].max(), 200) if use.any() else np.zeros(0)
+        shape = effects.operating_gain((grid[:, None] - params["gain_rpm_ref"]) / 1000.0,
+                                       one["gain_rpm_c1"], one["gain_rpm_c2"])[:, 0] * np.ones(len(grid))
+    else:
+        x, label = np.abs(t.u), "|u|"
+        grid = np.linspace(0.02, 1.0, 200)
+        if name == "input_map":
+            shape = effects.input_map(grid[:, None], one)[:, 0] / grid
+        else:
+            shape = effects.operating_gain(grid[:, None], one["gain_u_c1"], one["gain_u_c2"])[:, 0]
+    levels = np.unique(np.round(x[use], 1))
+    if len(levels) <= bins:  # a few engine speeds: one point per speed
+        groups = [use & (np.round(x, 1) == level) for level in levels]
+    else:
+        edges = np.unique(np.quantile(x[use], np.linspace(0, 1, bins + 1)))
+        groups = [use & (x >= a) & (x <= b) for a, b in itertools.pairwise(edges)]
+    centres, asked = [], []
+    for m in groups:
+        if m.sum() >= 20:
+            centres.append(float(np.mean(x[m])))
+            asked.append(float(np.sum(t.y[m] * y0[m]) / np.sum(y0[m] ** 2)))
+    removed = float(np.sqrt(np.mean((t.y[use] - y0[use]) ** 2)) - np.sqrt(np.mean((t.y[use] - y_with[use]) ** 2))) \
+        if use.any() else float("nan")
+    return {"name": name, "family": effect.family, "variable": label, "grid": grid.tolist(),
+            "shape": np.asarray(shape).tolist(), "bin_x": centres, "bin_factor": asked,
+            "rms_removed_m_s": removed}
+
+
+def plot_families(result: DiscrepancyResult, out: str | Path) -> dict[str, Path]:
+    """One PNG per accepted data-driven effect: fitted shape, the factor the data asks for, the
+    residual before and after (``family_<name>.png``)."""
+    from hydrodrive_ros.data import effects
+
+    out = Path(out)
+    paths = {}
+    for name in result.effect_names:
+        if effects.EFFECTS[name].family == "physical":
+            continue
+        shape = family_shape(result, name)
+        fig, ax = plt.subplots(figsize=(7, 4.2))
+        ax.plot(shape["grid"], shape["shape"], color="C2", lw=2.0, label=f"fitted {name}")
+        ax.plot(shape["bin_x"], shape["bin_factor"], "o", color="C3",
+                label="factor the data asks for (model without it)")
+        ax.axhline(1.0, color="k", lw=0.8, ls="--", label="neutral")
+        ax.set_xlabel(shape["variable"])
+        ax.set_ylabel("gain factor" if name != "input_map" else "u_eff / u")
+        ax.set_title(f"{shape['family']}: {name}\nremoves {shape['rms_removed_m_s']:.3f} m/s of RMS residual",
+                     fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        paths[f"family_{name}"] = out / f"family_{name}.png"
+        fig.savefig(paths[f"family_{name}"], dpi=110)
+        plt.close(fig)
+    return paths
+
+
+def plot_unexplained(result: DiscrepancyResult, out: str | Path) -> dict[str, Path]:
+    """``unexplained.png`` when the verdict has an unexplained part: the strength of every regime
+    signal, and the residual's bin means over the strongest one."""
+    u = result.unexplained
+    if not u or not u["regimes"]:
+        return {}
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+    names = [r["signal"] for r in u["regimes"]]
+    axes[0].barh(names, [r["strength"] for r in u["regimes"]], color="C3")
+    axes[0].invert_yaxis()
+    axes[0].set_xlabel("strength: share of the residual's variance its bins explain")
+    axes[0].set_title(f"Unexplained: {u['gap_percent']:.1f} points short of the noise floor "
+                      f"({u['floor_fit_percent']:.1f} %)", fontsize=10)
+    top = u["regimes"][0]
+    bins = top["bins"]
+    axes[1].bar(range(len(bins)), [b["mean_z"] for b in bins], color="C0")
+    axes[1].set_xticks(range(len(bins)), [b["range"] for b in bins], rotation=35, ha="right", fontsize=7)
+    axes[1].axhline(0.0, color="k", lw=0.8)
+    axes[1].set_ylabel("mean residual / noise sigma")
+    axes[1].set_title(f"Residual over {top['signal']} (the strongest regime)", fontsize=10)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = Path(out) / "unexplained.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return {"unexplained": path}

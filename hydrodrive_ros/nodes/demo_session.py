@@ -41,7 +41,7 @@ from hydrodrive_ros.can.candump import CandumpWriter
 from hydrodrive_ros.kinematics.layouts import make_layout
 from hydrodrive_ros.loop.control_loop import configured_variant
 from hydrodrive_ros.loop.setpoint_guard import GuardParams, guard_profile
-from hydrodrive_ros.parameters import DEFAULT_CONFIG, load_kinematics, load_system, read_yaml
+from hydrodrive_ros.parameters import DEFAULT_CONFIG, PlantEffects, load_kinematics, load_system, read_yaml
 from hydrodrive_ros.sim.closed_loop import simulate_closed_loop
 from hydrodrive_ros.sim.demo_plots import plot_demo, plot_paths
 from hydrodrive_ros.sim.demo_record import DemoRecorder, summarize_demo
@@ -51,7 +51,7 @@ from hydrodrive_ros.sim.summary import summarize
 from hydrodrive_ros.sim.twist_schedule import twist_schedule, wheel_schedule
 
 NODE_NAMES = ("plant_sim", "can_bridge", "controller")
-EFFECT_NAMES = ("deadzone", "saturation", "reverse_gain_ratio", "rate_limit", "extra_delay")
+EFFECT_NAMES = (*PlantEffects.BOUNDS, "extra_delay")  # plant_sim effects.*: deadzone ... map_g1, gain_rpm_c1
 EXECUTOR_MODES = ("single", "threads")
 STOP_ORDER = ("twist_to_wheels", "controller", "can_bridge", "plant_sim")  # controller neutral first, pump last
 CMD_VEL_NODE = "twist_to_wheels"  # the extra node of --cmd-vel
