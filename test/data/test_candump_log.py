@@ -119,6 +119,7 @@ def test_non_utf8_line_is_a_one_line_error(short_bus_log, tmp_path):
         read_log(bad, min_duration=5.0)
 
 
+@pytest.fixture(scope="module")
 def frames(wheel1):
     t, u, rpm = excitation_for(90.0)
     return bus_frames(u, rpm, wheel1, seed=5)
