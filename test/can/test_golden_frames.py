@@ -13,18 +13,8 @@ CRC: over data bytes 0-6, then the 29-bit id as 4 bytes little-endian.
 
 import pytest
 
+from bench.fuzz_targets import crc8_bitwise  # the independent, bit-by-bit reference CRC
 from hydrodrive_ros.can.can_map import CanMap, CommandFrame, EncoderFrame, EngineSpeed
-
-
-def crc8_sae_j1850_bitwise(data: bytes) -> int:
-    """poly 0x1D, init 0xFF, no reflection, xor-out 0xFF; one bit at a time."""
-    crc = 0xFF
-    for byte in data:
-        crc ^= byte
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
-    return crc ^ 0xFF
-
 
 # (message, id, decoded fields, bytes on the bus)
 ENCODER_GOLDEN = [
@@ -59,13 +49,13 @@ def cmap():
 
 
 def test_independent_crc_has_the_catalogue_check_value():
-    assert crc8_sae_j1850_bitwise(b"123456789") == 0x4B
+    assert crc8_bitwise(b"123456789") == 0x4B
 
 
 @pytest.mark.parametrize("name,frame_id,fields,golden", ENCODER_GOLDEN + COMMAND_GOLDEN)
 def test_golden_checksum_is_crc8_over_data_then_id_le(name, frame_id, fields, golden):
     data = bytes.fromhex(golden)
-    assert data[7] == crc8_sae_j1850_bitwise(data[:7] + frame_id.to_bytes(4, "little"))
+    assert data[7] == crc8_bitwise(data[:7] + frame_id.to_bytes(4, "little"))
 
 
 def test_every_dbc_message_has_golden_frames(cmap):

@@ -6,6 +6,7 @@ from __future__ import annotations
 import can
 import pytest
 
+from bench.fuzz_targets import crc8_bitwise  # the independent, bit-by-bit reference CRC
 from hydrodrive_ros.can import j1939
 from hydrodrive_ros.can.can_map import CanMap
 from hydrodrive_ros.can.pulse_counter import PulseCounter
@@ -25,15 +26,6 @@ EEC1_P6_SA00 = 0x18F00400
 EEC1_P3_SA05 = 0x0CF00405
 EEC1_P6_SA05 = 0x18F00405
 
-
-def crc8_j1850_bitwise(data: bytes) -> int:
-    """CRC-8/SAE-J1850 computed bit by bit (independent of the table in can_map)."""
-    crc = 0xFF
-    for byte in data:
-        crc ^= byte
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
-    return crc ^ 0xFF
 
 
 def make_loop(**params) -> BridgeLoop:
@@ -185,13 +177,13 @@ def test_encoder_frame_at_another_priority_decodes_another_source_does_not():
     # Wheel 1 encoder, proprietary B PGN 0xFF10 from SA 0x20, sent at priority 3 instead of 6:
     # count 1234, sample time 500 ms, alive 3; CRC-8 over bytes 0-6 and the id 0x0CFF1020 (LE).
     payload = bytes([0xD2, 0x04, 0xF4, 0x01, 0xFF, 0xFF, 0xF3])
-    crc = crc8_j1850_bitwise(payload + (0x0CFF1020).to_bytes(4, "little"))
+    crc = crc8_bitwise(payload + (0x0CFF1020).to_bytes(4, "little"))
     assert crc == 0x3A
     cmap = CanMap()
     decoded = cmap.decode(0x0CFF1020, payload + bytes([crc]))
     assert (decoded.index, decoded.count, decoded.sample_time_ms, decoded.alive) == (0, 1234, 500, 3)
     other_sa = 0x0CFF1021  # same PGN, source address 0x21: not the pump ECU
-    assert cmap.decode(other_sa, payload + bytes([crc8_j1850_bitwise(payload + other_sa.to_bytes(4, "little"))])) \
+    assert cmap.decode(other_sa, payload + bytes([crc8_bitwise(payload + other_sa.to_bytes(4, "little"))])) \
         is None
 
 
