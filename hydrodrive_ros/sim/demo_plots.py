@@ -42,6 +42,12 @@ def plot_demo(result: ClosedLoopResult, names: list[str], path: Path, title: str
             beta_axis.legend(loc="upper right", fontsize=7)
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
+    return _finish(fig, path, title)
+
+
+
+def _finish(fig, path, title: str | None) -> Path:
+    """Title, layout, PNG at 90 dpi, figure closed: the common end of the demo's figures."""
     if title:
         fig.suptitle(title)
     fig.tight_layout()
@@ -49,7 +55,6 @@ def plot_demo(result: ClosedLoopResult, names: list[str], path: Path, title: str
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
-
 
 PATH_STYLES = {"true": ("k", "plant_sim true path"), "odom": ("tab:blue", "/odom (gap corrected)"),
                "odom_uncorrected": ("tab:red", "odometry without gap correction")}
@@ -83,10 +88,4 @@ def plot_paths(paths: dict, path: Path, title: str = "") -> Path:
     err.set_xlabel("time (s)")
     err.grid(alpha=0.3)
     err.legend(fontsize=7)
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _finish(fig, path, title)
