@@ -85,11 +85,13 @@ class GapStep:
 class GapCorrection:
     """Adds back the travel of wheels whose encoder is blind in the open gap.
 
-    A wheel is blind while its gap is open, its encoder reads no more than ``seen_speed_m_s`` and it
-    is commanded to move (direction +-1). Its model travel increments are added in the commanded
-    direction, up to the gap the wheel can have crossed in this episode: one backlash after travel
-    in the other direction, half of one when no travel was seen yet (sensor anywhere in the gap: the
-    expected value), none when the wheel last moved the same way (the gap is closed on that side).
+    While a wheel's gap is open and it is commanded to move (direction +-1), the part of its model
+    travel increment the encoder did not see (the increment minus the encoder's travel |s| dt) is
+    added in the commanded direction, up to the gap the wheel can have crossed in this episode: one
+    backlash after travel in the other direction, half of one when no travel was seen yet (sensor
+    anywhere in the gap: the expected value), none when the wheel last moved the same way (the gap
+    is closed on that side). The tick in which the pulses return is counted too: a wheel that
+    crosses the gap at 1 m/s hides up to 0.1 m of a 0.1 s tick before the contact.
     Travel counts as seen above ``seen_speed_m_s``: the last pulses of a wheel coming to rest, read
     after the command has reversed, carry the new sign and must not count as travel the new way.
     """
@@ -103,24 +105,25 @@ class GapCorrection:
         self.last_travel = np.zeros(n)
         self.was_open = np.zeros(n, dtype=bool)
 
-    def step(self, speed: np.ndarray, gap: GapReading, direction: np.ndarray) -> GapStep:
-        speed = np.asarray(speed, dtype=float)
+    def step(self, speed: np.ndarray, gap: GapReading, direction: np.ndarray, dt: float) -> GapStep:
+        """One tick of ``dt`` s: encoder speeds (m/s, signed), the gap reading, the commanded direction."""
+        speed = np.nan_to_num(np.asarray(speed, dtype=float))
         direction = np.sign(np.asarray(direction, dtype=float))
         is_open, travel = np.asarray(gap.open, dtype=bool), np.asarray(gap.travel_m, dtype=float)
         new = is_open & (~self.was_open | (travel < self.last_travel - 1e-12))
         self.added = np.where(new, 0.0, self.added)
         previous = np.where(new, 0.0, self.last_travel)
         # The tick in which the gap closes still belongs to the episode: its travel started in the gap.
-        counted = is_open | (self.was_open & (travel >= self.last_travel))
+        counted = (is_open | (self.was_open & (travel >= self.last_travel))) & (direction != 0.0)
         increment = np.where(counted, np.maximum(travel - previous, 0.0), 0.0)
-        blind = counted & ~(np.abs(np.nan_to_num(speed)) > self.seen_speed) & (direction != 0.0)
+        moving = np.abs(speed) > self.seen_speed
+        hidden = np.where(counted, np.maximum(increment - np.where(moving, np.abs(speed) * dt, 0.0), 0.0), 0.0)
         cap = np.where(self.seen == -direction, self.alpha, np.where(self.seen == 0.0, 0.5 * self.alpha, 0.0))
-        add = np.where(blind, np.clip(np.minimum(increment, cap - self.added), 0.0, None), 0.0)
+        add = np.clip(np.minimum(hidden, cap - self.added), 0.0, None)
         self.added = self.added + add
-        moving = np.isfinite(speed) & (np.abs(speed) > self.seen_speed)
         self.seen = np.where(moving, np.sign(speed), self.seen)
         self.last_travel, self.was_open = travel.copy(), is_open.copy()
-        return GapStep(direction * add, np.where(blind, increment, 0.0))
+        return GapStep(direction * add, hidden)
 
 
 @dataclass
@@ -156,7 +159,7 @@ class WheelOdometry:
         n = len(speeds)
         if gap is None:
             gap = GapReading(np.zeros(n, dtype=bool), np.zeros(n))
-        step = self.gap.step(speeds, gap, np.zeros(n) if direction is None else direction)
+        step = self.gap.step(speeds, gap, np.zeros(n) if direction is None else direction, dt)
         travel = np.nan_to_num(speeds) * dt + (step.added_m if self.correct_gap else 0.0)
         sigma_gap = self.params.gap_sigma_fraction if self.correct_gap else 1.0
         q = (self.params.speed_sigma_fraction * travel) ** 2 + np.where(

@@ -107,25 +107,41 @@ def test_uncorrected_covariance_grows_faster_than_corrected():
 def test_same_direction_restart_adds_nothing():
     corr = GapCorrection(ALPHA)
     ones = np.ones(4)
-    corr.step(ones, CLOSED, ones)  # the encoder saw forward travel
-    step = corr.step(np.zeros(4), GapReading(np.ones(4, dtype=bool), np.full(4, 0.3)), ones)
+    corr.step(ones, CLOSED, ones, DT)  # the encoder saw forward travel
+    step = corr.step(np.zeros(4), GapReading(np.ones(4, dtype=bool), np.full(4, 0.3)), ones, DT)
     assert step.added_m == pytest.approx([0.0] * 4)
 
 
 def test_unknown_start_adds_half_a_gap_at_most():
     corr = GapCorrection(ALPHA)
-    step = corr.step(np.zeros(4), GapReading(np.ones(4, dtype=bool), np.full(4, 1.0)), np.ones(4))
+    step = corr.step(np.zeros(4), GapReading(np.ones(4, dtype=bool), np.full(4, 1.0)), np.ones(4), DT)
     assert step.added_m == pytest.approx([0.35] * 4)
 
 
 def test_pulses_back_stop_the_correction():
     corr = GapCorrection(ALPHA)
     ones = np.ones(4)
-    corr.step(ones, CLOSED, ones)
+    corr.step(ones, CLOSED, ones, DT)
     opened = np.ones(4, dtype=bool)
-    first = corr.step(np.zeros(4), GapReading(opened, np.full(4, 0.2)), -ones)
-    second = corr.step(-ones, GapReading(opened, np.full(4, 0.4)), -ones)  # encoder sees travel again
-    assert first.added_m == pytest.approx([-0.2] * 4) and second.added_m == pytest.approx([0.0] * 4)
+    first = corr.step(np.zeros(4), GapReading(opened, np.full(4, 0.2)), -ones, DT)
+    # the encoder sees travel again: of this tick's 0.2 m model travel it saw 0.1 m, the rest was in the gap
+    second = corr.step(-ones, GapReading(opened, np.full(4, 0.4)), -ones, DT)
+    third = corr.step(-ones, GapReading(opened, np.full(4, 0.6)), -ones, DT)
+    assert first.added_m == pytest.approx([-0.2] * 4) and second.added_m == pytest.approx([-0.1] * 4)
+    assert third.added_m == pytest.approx([0.0] * 4)
+
+
+def test_fast_crossing_adds_the_hidden_part_of_the_contact_tick():
+    """A wheel reversing at 1 m/s through a 0.65 m gap: six blind ticks of 0.1 m, then a tick of
+    which the encoder sees 0.05 m. All 0.65 m are added back, in the new direction."""
+    corr = GapCorrection(np.full(1, 0.65))
+    corr.step(np.ones(1), GapReading(np.zeros(1, dtype=bool), np.zeros(1)), np.ones(1), DT)
+    added, opened = 0.0, np.ones(1, dtype=bool)
+    for k in range(1, 7):
+        added += corr.step(np.zeros(1), GapReading(opened, np.full(1, 0.1 * k)), -np.ones(1), DT).added_m[0]
+    closed = GapReading(np.zeros(1, dtype=bool), np.full(1, 0.7))
+    added += corr.step(np.full(1, -0.5), closed, -np.ones(1), DT).added_m[0]
+    assert added == pytest.approx(-0.65)
 
 
 def test_gap_from_beta_fallback():
