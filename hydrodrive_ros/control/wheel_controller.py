@@ -62,6 +62,10 @@ class ControlStep:
         return self.gap.open
 
     @property
+    def gap_travel(self) -> np.ndarray:
+        return self.gap.travel_m
+
+    @property
     def backlash_estimate(self) -> np.ndarray:
         return self.gap.backlash_estimate_m
 

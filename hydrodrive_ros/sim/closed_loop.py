@@ -37,6 +37,7 @@ class ClosedLoopResult:
     gap_open: np.ndarray | None = None  # the controller's gap state (eq. 4 for the paper's variants)
     backlash_estimate: np.ndarray | None = None  # m
     gain_correction: np.ndarray | None = None
+    gap_travel: np.ndarray | None = None  # m of model travel since the gap last opened (the gap report)
 
 
 def _as_columns(x: np.ndarray | float, steps: int, n: int) -> np.ndarray:
@@ -80,7 +81,7 @@ def simulate_closed_loop(
     plant = Plant(wheels if plant_wheels is None else plant_wheels, dt / substeps, sample_time=dt, encoder=encoder,
                   effects=effects, noise=noise, rng=seed, initial_gap=initial_gap)
     controller = WheelSpeedController(wheels, control, dt, variant, gap_aware)
-    ticked = ("u", "mode", "beta", "speed", "gap_open", "backlash_estimate", "gain_correction")
+    ticked = ("u", "mode", "beta", "speed", "gap_open", "gap_travel", "backlash_estimate", "gain_correction")
     out = {key: np.zeros((steps, n)) for key in ("y", "v", *ticked)}
     pulses = np.zeros(n, dtype=np.int64)
     position = np.zeros(n)
