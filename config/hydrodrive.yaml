@@ -113,6 +113,7 @@ plant_sim:
     internal_step: 0.01           # s, plant step (sample_time 0.1 s is the model's)
     encoder_rate: 50.0            # Hz per wheel
     eec1_rate: 20.0               # Hz
+    true_state_rate: 50.0         # Hz, true wheel state / true pose topics (the tests' ground truth)
     command_timeout: 0.3          # s, pump ECU goes neutral without valid commands
     max_counter_jump: 3           # largest alive-counter step accepted (1 = no lost frame)
     engine_rpm: 745.0             # rpm, constant engine speed, unless engine_profile is given:

@@ -60,8 +60,12 @@ class BusConnection:
 
     def __init__(self, factory: BusFactory, stats: BusStats | None = None, *, backoff_initial: float = 0.1,
                  backoff_max: float = 2.0, clock: Callable[[], float] = time.monotonic,
-                 on_state: Callable[[bool, str], None] | None = None, owns_bus: bool = True) -> None:
+                 on_state: Callable[[bool, str], None] | None = None, owns_bus: bool = True,
+                 count_rx: bool = True) -> None:
         self.factory = factory
+        # False: the caller counts rx_frames / error_frames where it classifies the frames, so that a
+        # stats snapshot never sees a frame received but not yet classified (can_bridge's batches)
+        self.count_rx = count_rx
         self.owns_bus = owns_bus  # False for an injected bus: never shut it down, just retry it
         self.stats = stats or BusStats()
         self.backoff_initial, self.backoff_max = backoff_initial, backoff_max
@@ -140,7 +144,7 @@ class BusConnection:
         except (can.CanError, OSError, ValueError, AttributeError) as exc:
             self.mark_down(f"recv: {exc}")
             return None
-        if msg is not None:
+        if msg is not None and self.count_rx:
             self.stats.count("rx_frames")
             if msg.is_error_frame:
                 self.stats.count("error_frames")

@@ -143,6 +143,12 @@ class Layout:
         """Body twist from signed wheel speeds (m/s) at steering (rad), least squares."""
         return body_twist(speeds, self.rigid(np.asarray(steering, dtype=float)), self.side_slip_weight)
 
+    def twist_matrix(self, steering: np.ndarray) -> np.ndarray:
+        """The 3 x n matrix M of ``inverse`` at this steering: (vx, vy, wz) = M s. Fixed while the
+        steering is, so a caller stepping often (plant_sim's true pose at 100 Hz) computes it once."""
+        a = rolling_matrix(self.rigid(np.asarray(steering, dtype=float)), self.side_slip_weight)
+        return np.linalg.pinv(a)[:, : len(self.wheel_names)]
+
     def _previous(self, previous: np.ndarray | None) -> np.ndarray:
         return np.zeros(len(self.steering_names)) if previous is None else np.asarray(previous, dtype=float)
 

@@ -125,6 +125,9 @@ class BridgeLoop:
         """Decode one batch of frames; record what arrived at ``now_ns`` (node clock)."""
         out = Received()
         for msg in frames:
+            self.stats.count("rx_frames")  # here, not at recv: counted and classified under one lock
+            if msg.is_error_frame:
+                self.stats.count("error_frames")
             if msg.is_error_frame or msg.is_remote_frame:
                 continue
             try:

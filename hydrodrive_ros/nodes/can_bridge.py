@@ -19,7 +19,9 @@ node clock at reception when use_sim_time is true.
 ROS to bus (executor): each accepted pump command (topics.PUMP_COMMAND, effort[i] = u, see
 BridgeLoop.command for what is refused) is quantised to the two 8-bit duties and sent once per
 pump with the next alive counter. Every time limit runs on the node clock (ROS sim time under
-use_sim_time). On SIGINT / SIGTERM the node goes through ``shutdown``: neutral first.
+use_sim_time); a stale command's neutral frames are sent by the reader after each batch it
+decodes and by a CHECK_PERIOD timer when the bus is quiet. On SIGINT / SIGTERM the node goes
+through ``shutdown``: neutral first.
 
 The bus reconnects by itself (backoff) after an interface error. Health (frames/s, drops,
 errors, reconnects, stale inputs) goes to topics.BUS_HEALTH and /diagnostics every
@@ -82,7 +84,11 @@ SPECS = [
 ]
 RECV_TIMEOUT = 0.05  # s; the reader checks its stop flag this often
 BATCH = 64  # frames decoded before one publish when frames queue up (flood)
-CHECK_PERIOD = 0.02  # s of node clock between command-timeout checks
+# s of node clock between command-timeout checks while the bus is quiet; with traffic the reader
+# also checks after every batch it decodes (encoder frames come at 50 Hz per wheel), so the timer
+# is the fallback that keeps "neutral within command_timeout + one cycle" when nothing arrives.
+# Each executor wake-up costs CPU (a 50 Hz timer was a third of an idle bridge's, docs/testing.md).
+CHECK_PERIOD = 0.05
 
 
 def stamp_from_seconds(seconds: float) -> TimeMsg:
@@ -128,6 +134,8 @@ class CanBridgeNode(LifecycleNode):
         self.connection: BusConnection | None = None
         self.sender: CommandSender | None = None
         self._lock = threading.Lock()
+        # commands (executor) and the timeout's neutral frames (timer or reader) share the alive counter
+        self._send_lock = threading.Lock()
         self._stop = threading.Event()
         self._reader: threading.Thread | None = None
         self._entities: list[Any] = []  # publishers, subscription, timers of the configured node
@@ -187,7 +195,7 @@ class CanBridgeNode(LifecycleNode):
                                                             self.p["bitrate"], filters)
             owns = True
         self.connection = BusConnection(factory, self.stats, backoff_max=self.p["reconnect_backoff_max"],
-                                        on_state=self._on_bus_state, owns_bus=owns)
+                                        on_state=self._on_bus_state, owns_bus=owns, count_rx=False)
         if not self.connection.open():
             raise ParameterError(f"interface {self.p['interface']} channel {self.p['channel']}: "
                                  f"CAN bus not available ({self.connection.last_error})")
@@ -287,6 +295,7 @@ class CanBridgeNode(LifecycleNode):
                 batch.append(more)
             try:
                 self.process(batch)
+                self._check_command_timeout()
             except Exception as exc:
                 if self._stop.is_set() or not rclpy.ok(context=self.context):
                     return
@@ -319,25 +328,29 @@ class CanBridgeNode(LifecycleNode):
     def _on_command(self, msg: JointState) -> None:
         if self.loop is None:
             return
-        now = self.get_clock().now().nanoseconds
-        verdict = self.loop.command(msg.name, msg.effort, Time.from_msg(msg.header.stamp).nanoseconds, now)
-        if verdict.u is None:
-            if verdict.reason != "inactive":
-                self.get_logger().warning(f"pump command not sent ({verdict.reason}): {verdict.detail}",
-                                          throttle_duration_sec=5.0)
-            return
-        self._send(self.sender.frames(verdict.u, time.time()))
+        with self._send_lock:
+            now = self.get_clock().now().nanoseconds
+            verdict = self.loop.command(msg.name, msg.effort, Time.from_msg(msg.header.stamp).nanoseconds, now)
+            if verdict.u is not None:
+                self._send(self.sender.frames(verdict.u, time.time()))
+        if verdict.u is None and verdict.reason != "inactive":
+            self.get_logger().warning(f"pump command not sent ({verdict.reason}): {verdict.detail}",
+                                      throttle_duration_sec=5.0)
 
     def _check_command_timeout(self) -> None:
-        if self.loop is not None and self.loop.neutral_due(self.get_clock().now().nanoseconds):
-            self._send(self.sender.neutral_frames(time.time()))
+        """Neutral frames when the last command has gone stale (timer and reader thread)."""
+        with self._send_lock:
+            loop = self.loop
+            if loop is not None and loop.neutral_due(self.get_clock().now().nanoseconds):
+                self._send(self.sender.neutral_frames(time.time()))
 
     def send_neutral(self) -> None:
         """One neutral frame per pump now (fresh alive counter: neutral is never stale)."""
         if self.loop is None or self.connection is None:
             return
-        self.loop.note_neutral(self.get_clock().now().nanoseconds)
-        self._send(self.sender.neutral_frames(time.time()))
+        with self._send_lock:
+            self.loop.note_neutral(self.get_clock().now().nanoseconds)
+            self._send(self.sender.neutral_frames(time.time()))
 
     def _send(self, frames: list[can.Message]) -> None:
         for frame in frames:

@@ -42,7 +42,7 @@ from hydrodrive_ros.can.can_map import CanMap
 from hydrodrive_ros.can.connection import BusConnection, BusFactory, make_bus_factory
 from hydrodrive_ros.can.tractor import ENCODER_MODES, ENGINE_MODES, MAX_RPM, EngineProfile, TractorSim
 from hydrodrive_ros.kinematics.layouts import make_layout
-from hydrodrive_ros.kinematics.odometry import Pose2D, true_pose_step
+from hydrodrive_ros.kinematics.odometry import Pose2D, integrate
 from hydrodrive_ros.nodes import topics
 from hydrodrive_ros.nodes.can_bridge import INTERFACES
 from hydrodrive_ros.nodes.node_parameters import (
@@ -82,6 +82,8 @@ SPECS = [
     Spec("internal_step", 0.01, "s, plant integration step", 0.0005, 0.1, read_only=True),
     Spec("encoder_rate", 50.0, "Hz, encoder frames per wheel", 1.0, 1000.0, read_only=True),
     Spec("eec1_rate", 20.0, "Hz, EEC1 frames", 1.0, 1000.0, read_only=True),
+    Spec("true_state_rate", 50.0, "Hz, true wheel state and true pose messages (at most the step rate)", 1.0, 1000.0,
+         read_only=True),
     Spec("command_timeout", 0.3, "s without valid commands before the pump ECU goes neutral", 0.02, 5.0),
     Spec("max_counter_jump", 3, "largest alive-counter step the pump ECU accepts", 1, 15),
     Spec("engine_rpm", 745.0, "rpm, constant engine speed (when engine_profile is empty)", 0.0, MAX_RPM),
@@ -146,6 +148,7 @@ class PlantSimNode(Node):
                               eec1_period=1.0 / self.p["eec1_rate"], command_timeout=self.p["command_timeout"],
                               max_counter_jump=self.p["max_counter_jump"], engine=engine, stats=self.stats)
         self.sim.engine_mode, self.sim.encoder_mode = self.p["engine_speed_mode"], self.p["encoder_mode"]
+        self._true_every = max(1, round(1.0 / (self.p["true_state_rate"] * self.sim.dt)))
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
@@ -159,7 +162,8 @@ class PlantSimNode(Node):
         self.pub_true = self.create_publisher(JointState, TRUE_SPEED, topics.MEASUREMENTS_QOS)
         # True pose: the true wheel speeds through the kinematics, steering assumed to follow its setpoint.
         self._corner = [self.wheel_names.index(w) for w in self.layout.wheel_names]
-        self.true_pose, self._steering = Pose2D(), np.zeros(len(self.layout.steering_names))
+        self.true_pose = Pose2D()
+        self._twist_matrix = self.layout.twist_matrix(np.zeros(len(self.layout.steering_names)))
         self.pub_pose = self.create_publisher(Odometry, topics.TRUE_POSE, topics.STATE_QOS)
         self.create_subscription(JointState, topics.STEERING_SETPOINT, self._on_steering, topics.COMMANDS_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.STATE_QOS)
@@ -230,22 +234,25 @@ class PlantSimNode(Node):
             self.connection.poll_reconnect()
         with self._lock:
             frames = self.sim.step(time.time())
-            encoder_due = self.sim.steps % self.sim.encoder_every == 0
+            true_due = self.sim.steps % self._true_every == 0
         for frame in frames:
             self.connection.send(frame)
-        self.true_pose = true_pose_step(self.layout, self.true_pose, self.sim.trace.speed[self._corner],
-                                        self._steering, self.sim.dt)
+        # kinematics.odometry.true_pose_step with the steering's matrix kept (it changes only with the steering)
+        vx, vy, wz = self._twist_matrix @ self.sim.trace.speed[self._corner]
+        dt = self.sim.dt
+        self.true_pose = integrate(self.true_pose, vx * dt, vy * dt, wz * dt)[0]
         stamp = None
         if self.pub_clock is not None:
             stamp = Time(nanoseconds=round(self.sim.t * 1e9)).to_msg()
             self.pub_clock.publish(Clock(clock=stamp))
-        if encoder_due:
+        if true_due:
             self._publish_true_speed(stamp)
 
     def _on_steering(self, msg: JointState) -> None:
         index = {n: i for i, n in enumerate(msg.name)}
         if all(n in index for n in self.layout.steering_names) and len(msg.position) == len(msg.name):
-            self._steering = np.array([msg.position[index[n]] for n in self.layout.steering_names])
+            steering = np.array([msg.position[index[n]] for n in self.layout.steering_names])
+            self._twist_matrix = self.layout.twist_matrix(steering)
 
     def _publish_true_pose(self, stamp) -> None:
         msg = Odometry()

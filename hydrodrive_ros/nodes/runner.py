@@ -8,18 +8,27 @@ unconfigured for ``ros2 lifecycle set``, unless its ``autostart`` parameter is t
 node is configured and activated here. A failing transition is logged by the node (one line)
 and the process keeps running, unconfigured. A node that cannot even be built (plant_sim's bad
 parameter) stops the process at start with one line naming it and exit code 2.
+
+The executor is rclpy's EventsExecutor where the installed rclpy has it (Jazzy since 7.1.4):
+it waits for middleware events and keeps the timers in C++, where the SingleThreadedExecutor
+rebuilds its wait set of every entity (parameter and lifecycle services included) in Python at
+each wake-up; that was most of an idle node's CPU (docs/testing.md). Its timers follow ROS time
+under use_sim_time as the classic executor's do. ``HYDRODRIVE_EXECUTOR=single`` forces the
+SingleThreadedExecutor (also the fallback on an older rclpy).
 """
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
 from collections.abc import Callable
 
 import rclpy
+from rclpy.context import Context
 from rclpy.exceptions import ParameterException
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -37,6 +46,21 @@ def _stop_on_signals(stop: threading.Event) -> None:
         signal.signal(sig, handler)
 
 
+def make_executor(context: Context | None = None) -> Executor:
+    """EventsExecutor when rclpy has it and HYDRODRIVE_EXECUTOR is not ``single``, else the classic one.
+
+    Spin it with ``spin_once(timeout)`` in a loop: its ``spin()`` (rclpy 7.1.6) keeps a core busy.
+    """
+    if os.environ.get("HYDRODRIVE_EXECUTOR", "events") != "single":
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:  # rclpy before 7.1.4
+            pass
+        else:
+            return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
 def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Build the node with ``factory`` and spin it; 0 after a signal, 2 on a bad parameter."""
     stop = threading.Event()
@@ -50,7 +74,7 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
             return 2
         if getattr(node, "autostart", False):
             bring_up(node)
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         try:
             while not stop.is_set() and rclpy.ok():

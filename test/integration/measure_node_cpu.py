@@ -2,7 +2,11 @@
 
 Answers: is a node's CPU in the emulated guest the work it does for its inputs, or a fixed cost
 of the process (executor wake-ups, timers, DDS)? Each executable of the installed package runs
-alone for ``--seconds`` on vcan0 with config/hydrodrive.yaml, then an empty rclpy node as the floor.
+alone for ``--seconds`` on vcan0 with config/hydrodrive.yaml (the managed ones with
+``autostart:=true``: active, as in the scenarios), then an empty rclpy node as the floor; then
+the three together (``system``: plant_sim's frames decoded by can_bridge, the controller ticking
+on them at a zero setpoint), each process measured at once. ``--executor single`` runs the nodes
+with rclpy's SingleThreadedExecutor (HYDRODRIVE_EXECUTOR) for the comparison.
 Run it where vcan0 exists (in the VM: ``test/integration/run_with_vcan.sh --vm ./run python
 test/integration/measure_node_cpu.py --out docs/figures/vcan/node_cpu_alone.json``).
 """
@@ -31,39 +35,52 @@ def cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def measure(argv: list[str], env: dict[str, str], settle_s: float, seconds: float) -> dict:
-    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+def measure_all(argvs: dict[str, list[str]], env: dict[str, str], settle_s: float, seconds: float) -> dict:
+    """Start every command, wait ``settle_s``, then CPU of each over ``seconds`` (all at once)."""
+    procs = {name: subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+             for name, argv in argvs.items()}
     try:
         time.sleep(settle_s)  # imports and start-up are not the steady state
-        c0, t0 = cpu_s(proc.pid), time.monotonic()
+        c0, t0 = {n: cpu_s(p.pid) for n, p in procs.items()}, time.monotonic()
         time.sleep(seconds)
-        c1, t1 = cpu_s(proc.pid), time.monotonic()
+        c1, t1 = {n: cpu_s(p.pid) for n, p in procs.items()}, time.monotonic()
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-    return {"cpu_s": round(c1 - c0, 2), "wall_s": round(t1 - t0, 1),
-            "percent_of_one_cpu": round(100 * (c1 - c0) / (t1 - t0), 1)}
+        for proc in procs.values():
+            proc.send_signal(signal.SIGINT)
+        for proc in procs.values():
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+    return {n: {"cpu_s": round(c1[n] - c0[n], 2), "wall_s": round(t1 - t0, 1),
+                "percent_of_one_cpu": round(100 * (c1[n] - c0[n]) / (t1 - t0), 1)} for n in procs}
+
+
+def node_argv(install, name: str) -> list[str]:
+    argv = [str(install.executable(name)), "--ros-args", "--params-file", str(install.config),
+            "-p", "channel:=vcan0", "-p", "interface:=socketcan"]
+    return argv + (["-p", "autostart:=true"] if name in ("can_bridge", "controller") else [])
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=60.0)
-    parser.add_argument("--settle", type=float, default=40.0, help="s after start before measuring")
+    parser.add_argument("--seconds", type=float, default=30.0)
+    parser.add_argument("--settle", type=float, default=25.0, help="s after start before measuring")
+    parser.add_argument("--executor", choices=("events", "single"), default="events")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     install = installed_package()
-    env = {**install.env, "ROS_DOMAIN_ID": "77"}
-    out = {"in_vm": vcan_vm.in_vm(), "seconds": args.seconds, "nodes": {}}
+    env = {**install.env, "ROS_DOMAIN_ID": "77", "HYDRODRIVE_EXECUTOR": args.executor}
+    out = {"in_vm": vcan_vm.in_vm(), "seconds": args.seconds, "executor": args.executor, "nodes": {}}
     for name in EXECUTABLES:
-        argv = [str(install.executable(name)), "--ros-args", "--params-file", str(install.config),
-                "-p", "channel:=vcan0", "-p", "interface:=socketcan"]
-        out["nodes"][name] = measure(argv, env, args.settle, args.seconds)
+        out["nodes"].update(measure_all({name: node_argv(install, name)}, env, args.settle, args.seconds))
         print(name, out["nodes"][name], flush=True)
-    out["nodes"]["empty_rclpy_node"] = measure([sys.executable, "-c", EMPTY_NODE], env, args.settle, args.seconds)
+    out["nodes"].update(measure_all({"empty_rclpy_node": [sys.executable, "-c", EMPTY_NODE]}, env, args.settle,
+                                    args.seconds))
     print("empty_rclpy_node", out["nodes"]["empty_rclpy_node"], flush=True)
+    out["system"] = measure_all({name: node_argv(install, name) for name in EXECUTABLES}, env, args.settle,
+                                args.seconds)
+    print("system", out["system"], flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=2) + "\n")
     return 0

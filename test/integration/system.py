@@ -459,7 +459,6 @@ class Observer:
     def __init__(self, wheel_names: Sequence[str], domain_id: int) -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         from rclpy.parameter_client import AsyncParameterClient
         from rclpy.signals import SignalHandlerOptions
@@ -470,6 +469,7 @@ class Observer:
         from hydrodrive_ros.nodes.demo_session import MANAGED
         from hydrodrive_ros.nodes.lifecycle_client import LifecycleClient
         from hydrodrive_ros.nodes.recorder import OBSERVE_QOS
+        from hydrodrive_ros.nodes.runner import make_executor
 
         self.names = list(wheel_names)
         self.n = len(self.names)
@@ -477,7 +477,7 @@ class Observer:
         rclpy.init(args=[], context=self.context, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
         self.node = Node("vcan_test_observer", context=self.context, use_global_arguments=False)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = make_executor(self.context)  # as the nodes' processes (runner.py)
         self.executor.add_node(self.node)
         self._JointState, self._Float64 = JointState, Float64
         self.records: dict[str, list[Record]] = {k: [] for k in (
@@ -511,12 +511,14 @@ class Observer:
         self.plant_params = AsyncParameterClient(node, "plant_sim")
         self.lifecycle = {name: LifecycleClient(node, name) for name in MANAGED}
         self._rclpy = rclpy
+        self._closing = False
         self._thread = threading.Thread(target=self._spin, daemon=True, name="observer-spin")
         self._thread.start()
 
     def _spin(self) -> None:
         try:
-            self.executor.spin()
+            while self.context.ok() and not self._closing:
+                self.executor.spin_once(timeout_sec=0.05)
         except Exception:  # shutdown while spinning
             if self.context.ok():
                 raise
@@ -614,10 +616,11 @@ class Observer:
 
     def close(self) -> None:
         self.setpoint = None
+        self._closing = True
+        self._thread.join(timeout=5.0)
         self.executor.shutdown(timeout_sec=2.0)
         self.node.destroy_node()
         self.context.try_shutdown()
-        self._thread.join(timeout=5.0)
 
 
 # --------------------------------------------------------------------------------------------

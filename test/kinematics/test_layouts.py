@@ -2,6 +2,7 @@
 and the least-squares inverse of the forward map."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -149,3 +150,13 @@ def test_side_slip_weight_makes_the_heading_follow_the_steering():
     assert twist.vx == pytest.approx(2.05)
     cmd = layout.forward(Twist(1.0, 0.0, 0.2))
     assert close(layout.inverse(cmd.speeds, cmd.steering), (1.0, 0.0, 0.2))  # consistent wheels: unchanged
+
+
+@pytest.mark.parametrize("kind", ["four_wheel_steering", "ackermann", "articulated"])
+def test_twist_matrix_is_the_inverse(kind):
+    """plant_sim's cached matrix gives the same twist as ``inverse`` (least squares)."""
+    layout = make_layout(replace(KinematicsParams(), layout=kind))
+    steering = np.linspace(0.1, 0.3, len(layout.steering_names))
+    speeds = np.array([1.0, 1.3, 0.9, 1.2])
+    expected = layout.inverse(speeds, steering)
+    assert layout.twist_matrix(steering) @ speeds == pytest.approx([expected.vx, expected.vy, expected.wz])
