@@ -21,6 +21,9 @@ SHUTDOWN = {"unconfigured": Transition.TRANSITION_UNCONFIGURED_SHUTDOWN,
             "inactive": Transition.TRANSITION_INACTIVE_SHUTDOWN, "active": Transition.TRANSITION_ACTIVE_SHUTDOWN}
 
 
+GET_RESEND_S = 2.0  # s between repeated get_state requests while none is answered
+
+
 class LifecycleError(RuntimeError):
     """A transition failed or a lifecycle service did not answer."""
 
@@ -53,10 +56,37 @@ class LifecycleClient:
                 raise LifecycleError(f"/{self.target}: lifecycle services not available within {timeout_s:g} s")
             self._spin_once(0.05)
 
-    def get(self, timeout_s: float = 5.0) -> str:
-        """The current state label (unconfigured, inactive, active, finalized)."""
+    def get(self, timeout_s: float = 5.0, resend_s: float = GET_RESEND_S) -> str:
+        """The current state label (unconfigured, inactive, active, finalized).
+
+        get_state is asked again every ``resend_s`` until one answer arrives: right after discovery
+        the server may see the request before it has matched this client's response reader, and
+        the middleware then drops the response ("failed to send response (timeout)" in the node's
+        log; seen in the emulated VM). Asking twice is harmless for a query; change_state is never
+        repeated, and once get_state has been answered the response path is matched.
+        """
         self.wait_for_services(timeout_s)
-        return self._wait(self._get.call_async(GetState.Request()), timeout_s, "get_state").current_state.label
+        end = time.monotonic() + timeout_s
+        pending = []
+        while True:
+            pending.append(self._get.call_async(GetState.Request()))
+            try:
+                answer = self._wait_any(pending, min(resend_s, max(end - time.monotonic(), 0.0)))
+            except TimeoutError:
+                if time.monotonic() >= end:
+                    raise LifecycleError(f"/{self.target}: no answer to get_state within {timeout_s:g} s") from None
+                continue
+            return answer.current_state.label
+
+    def _wait_any(self, futures: list, timeout_s: float):
+        end = time.monotonic() + timeout_s
+        while True:
+            for future in futures:
+                if future.done():
+                    return future.result()
+            if time.monotonic() > end:
+                raise TimeoutError
+            self._spin_once(0.02)
 
     def set(self, transition: str, timeout_s: float = 5.0) -> None:
         """Trigger ``transition`` (configure, activate, deactivate, cleanup, shutdown); LifecycleError if refused."""

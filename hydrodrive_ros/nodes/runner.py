@@ -9,12 +9,12 @@ node is configured and activated here. A failing transition is logged by the nod
 and the process keeps running, unconfigured. A node that cannot even be built (plant_sim's bad
 parameter) stops the process at start with one line naming it and exit code 2.
 
-The executor is rclpy's EventsExecutor where the installed rclpy has it (Jazzy since 7.1.4):
-it waits for middleware events and keeps the timers in C++, where the SingleThreadedExecutor
-rebuilds its wait set of every entity (parameter and lifecycle services included) in Python at
-each wake-up; that was most of an idle node's CPU (docs/testing.md). Its timers follow ROS time
-under use_sim_time as the classic executor's do. ``HYDRODRIVE_EXECUTOR=single`` forces the
-SingleThreadedExecutor (also the fallback on an older rclpy).
+The executor is rclpy's SingleThreadedExecutor. ``HYDRODRIVE_EXECUTOR=events`` takes rclpy's
+EventsExecutor instead (Jazzy since 7.1.4): it waits for middleware events and keeps the timers
+in C++, where the SingleThreadedExecutor rebuilds its wait set of every entity in Python at
+each wake-up, and halves an idle node's CPU; but in the emulated VM a controller spun by it
+never received a message again after a SIGSTOP / SIGCONT of its process (issue 9's stale-command
+scenario; docs/testing.md), so it is not the default of a node that must keep hearing its inputs.
 """
 
 from __future__ import annotations
@@ -35,7 +35,9 @@ from rclpy.signals import SignalHandlerOptions
 from hydrodrive_ros.nodes.managed import bring_up
 from hydrodrive_ros.parameters import ParameterError
 
-SPIN_PERIOD_S = 0.05  # how often the spin loop looks at the stop flag
+# how often the spin loop looks at the stop flag: each idle wake-up rebuilds the wait set, so
+# rarely; a signal is then handled within this time (neutral is sent after it, see destroy_node)
+SPIN_PERIOD_S = 0.2
 
 
 def _stop_on_signals(stop: threading.Event) -> None:
@@ -47,11 +49,12 @@ def _stop_on_signals(stop: threading.Event) -> None:
 
 
 def make_executor(context: Context | None = None) -> Executor:
-    """EventsExecutor when rclpy has it and HYDRODRIVE_EXECUTOR is not ``single``, else the classic one.
+    """SingleThreadedExecutor, or the EventsExecutor with HYDRODRIVE_EXECUTOR=events (if rclpy has it).
 
-    Spin it with ``spin_once(timeout)`` in a loop: its ``spin()`` (rclpy 7.1.6) keeps a core busy.
+    Spin it with ``spin_once(timeout)`` in a loop: the EventsExecutor's ``spin()`` (rclpy 7.1.6)
+    keeps a core busy.
     """
-    if os.environ.get("HYDRODRIVE_EXECUTOR", "events") != "single":
+    if os.environ.get("HYDRODRIVE_EXECUTOR", "single") == "events":
         try:
             from rclpy.experimental import EventsExecutor
         except ImportError:  # rclpy before 7.1.4

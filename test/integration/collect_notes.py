@@ -60,11 +60,11 @@ def parse_notes(lines: list[str]) -> dict:
     return out
 
 
-def collect(log: Path | None) -> dict:
+def collect(log: Path | None, artifacts: Path = ARTIFACTS) -> dict:
     tests: dict[str, dict] = {}
-    for notes in sorted(ARTIFACTS.glob("*/notes.txt")):
+    for notes in sorted(artifacts.glob("*/notes.txt")):
         tests[notes.parent.name] = {"outcome": "failed", **parse_notes(notes.read_text().splitlines())}
-    for summary in sorted((ARTIFACTS / "summary").glob("*.txt")):
+    for summary in sorted((artifacts / "summary").glob("*.txt")):
         tests[summary.stem] = parse_notes(summary.read_text().splitlines())
     if log is not None:
         text = log.read_text(errors="replace")
@@ -87,9 +87,12 @@ def main() -> int:
     parser.add_argument("--label", required=True, help="key of this run in the output file")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--meta", action="append", default=[], help="key=value recorded with the run")
+    parser.add_argument("--artifacts", type=Path, default=ARTIFACTS,
+                        help="the run's test-artifacts/vcan (default: this checkout's; .ci/timed keeps a clone's in "
+                             "test-artifacts/ci-timed/vcan)")
     args = parser.parse_args()
     data = json.loads(args.out.read_text()) if args.out.exists() else {}
-    data[args.label] = {"tests": collect(args.log), **dict(kv.split("=", 1) for kv in args.meta)}
+    data[args.label] = {"tests": collect(args.log, args.artifacts), **dict(kv.split("=", 1) for kv in args.meta)}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(data, indent=2) + "\n")
     return 0

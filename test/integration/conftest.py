@@ -29,11 +29,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import vcan_vm
 
 MARKER = "vcan"
-REALTIME_MARKER = "vcan_realtime"
-REALTIME_REASON = (
-    "needs a host vcan0 with real-time CPU: in the emulated QEMU guest (TCG, 2 vCPUs on this 2-core host) "
-    "three ROS nodes plus the observer saturate the CPU (each node 40-55 %), ticks are lost and the "
-    "issue's deadlines cannot be judged; set HYDRODRIVE_VM_REALTIME=1 to run them in the VM anyway")
 
 
 @dataclass(frozen=True)
@@ -61,8 +56,6 @@ class GuestFailure(Exception):
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line(
         "markers", f"{MARKER}: needs a SocketCAN vcan0 (runs in a QEMU VM if the host has none)")
-    config.addinivalue_line(
-        "markers", f"{REALTIME_MARKER}: needs a real-time host vcan0 (skipped in the emulated VM)")
 
 
 def _env_flag(name: str) -> bool:
@@ -77,12 +70,7 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     on_host = not vcan_vm.in_vm() and not _env_flag("HYDRODRIVE_FORCE_VM") and vcan_vm.host_vcan_available()
     if on_host:
         return
-    if not _env_flag("HYDRODRIVE_VM_REALTIME"):
-        for item in wanted:
-            if item.get_closest_marker(REALTIME_MARKER):
-                item.add_marker(pytest.mark.skip(reason=REALTIME_REASON))
-        wanted = [item for item in wanted if not item.get_closest_marker(REALTIME_MARKER)]
-    if not wanted or vcan_vm.in_vm():
+    if vcan_vm.in_vm():
         return
     stand_ins = {id(item): GuestItem.from_parent(item.parent, name=item.name, original=item)
                  for item in wanted}

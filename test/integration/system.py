@@ -656,6 +656,12 @@ def health_value(records: Sequence[Record], key: str, status_part: str = "can_br
 # System and scenarios
 
 
+# In the emulated guest plant_sim runs at half its step and frame rates and publishes its ground
+# truth at the control rate: at the defaults (100 Hz steps, encoders 50 Hz, truth 50 Hz) the
+# tractor stand-in alone took most of a vCPU next to the nodes under test (docs/testing.md).
+VM_PLANT = {"internal_step": 0.02, "encoder_rate": 25.0, "eec1_rate": 25.0, "true_state_rate": 10.0}
+
+
 @dataclass
 class SystemOptions:
     domain_id: int
@@ -684,13 +690,15 @@ class System:
         self.injector = Injector()
         self.observer = Observer(self.names, opts.domain_id)
         env = {**self.install.env, "ROS_DOMAIN_ID": str(opts.domain_id)}
+        # plant_sim parameters beyond the bus and the engine (the guest's rates, then the scenario's)
+        self.plant_overrides = {**(VM_PLANT if vcan_vm.in_vm() else {}), **opts.plant}
         params = run_dir / "scenario_params.yaml"
         bus = {"interface": "socketcan", "channel": CHANNEL}
         params.write_text(yaml.safe_dump({
             # engine_profile overrides engine_rpm when not empty (config/hydrodrive.yaml sets one)
             "plant_sim": {"ros__parameters": {**bus, "engine_rpm": float(opts.engine_rpm),
                                               "engine_profile": [0.0, float(opts.engine_rpm)], "seed": opts.seed,
-                                              **opts.plant}},
+                                              **self.plant_overrides}},
             "can_bridge": {"ros__parameters": {**bus, **opts.bridge}},
             "controller": {"ros__parameters": dict(opts.controller)},
         }))

@@ -28,7 +28,7 @@ from hydrodrive_ros.sim.demo_record import NEUTRAL, DemoRecorder, Tick
 from hydrodrive_ros.sim.setpoint_schedule import SetpointSchedule
 from hydrodrive_ros.sim.summary import summarize
 
-pytestmark = [pytest.mark.vcan, pytest.mark.vcan_realtime]
+pytestmark = pytest.mark.vcan
 
 DOMAIN_ID = 92
 ENGINE_RPM = 1500.0  # headroom above the profile's 2 m/s (K omega = 4 m/s); as the demo
@@ -135,8 +135,9 @@ def test_closed_loop_ramp_step(system: System, scenario: Scenario):
     rows = summarize(result, list(schedule.names))
     # The core closed loop of the same profile: same engine speed, plant_sim's internal step as
     # substeps, the setpoint after the controller's guard (the demo's reference simulation).
-    core = reference_simulation(DemoOptions(engine_rpm=ENGINE_RPM), system.config, schedule)
-    paper = reference_simulation(DemoOptions(engine_rpm=ENGINE_RPM), system.config, schedule, "three_mode")
+    opts = DemoOptions(engine_rpm=ENGINE_RPM, plant_params=dict(system.plant_overrides))
+    core = reference_simulation(opts, system.config, schedule)
+    paper = reference_simulation(opts, system.config, schedule, "three_mode")
     iae = metrics.iae(result.r, result.v, result.dt)
     core_iae = metrics.iae(schedule.values, core.v, core.dt)  # both against the published profile
     paper_iae = metrics.iae(schedule.values, paper.v, paper.dt)

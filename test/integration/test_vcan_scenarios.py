@@ -31,7 +31,7 @@ from system import (
     wheel_values,
 )
 
-pytestmark = [pytest.mark.vcan, pytest.mark.vcan_realtime]
+pytestmark = pytest.mark.vcan
 
 DOMAIN_ID = 91
 ENGINE_RPM = 1500.0  # headroom above the profile's 2 m/s (K omega = 4 m/s); as the demo
@@ -205,7 +205,10 @@ def test_setpoint_stop_and_bad_setpoints(system: System, scenario: Scenario):
         obs.publish_wheel_setpoint(names[1], math.inf)
         obs.publish_wheel_setpoint(names[3], math.nan)
         time.sleep(0.05)
-    obs.setpoint = np.array([3 * max_speed, CRUISE, CRUISE, CRUISE])  # out of range, via the JointState
+    # out of range via the JointState (wheel_1, wheel_2) and via the Float64 topic (wheel_2): both
+    # carry the same value for wheel_2, or the observer's 20 Hz JointState and the Float64 would
+    # take turns (the latest setpoint of a wheel wins) and the ramp would never reach the clamp
+    obs.setpoint = np.array([3 * max_speed, -5 * max_speed, CRUISE, CRUISE])
     for _ in range(30):  # 1.5 s: long enough to ramp from +1 to -max_speed at max_accel
         obs.publish_wheel_setpoint(names[1], -5 * max_speed)  # out of range, via the Float64 topic
         time.sleep(0.05)
