@@ -105,6 +105,7 @@ can_bridge:
     speed_window: 0.1             # s of pump-ECU time per wheel speed (the paper's 100 ms sample)
     max_wheel_speed: 30.0         # m/s, a faster count jump is treated as a counter reset
     diagnostics_period: 1.0       # s between bus_health / diagnostics messages
+    receive_batch: 0.0            # s the reader keeps collecting frames before publishing them together
     reconnect_backoff_max: 2.0    # s, longest wait between reconnect attempts
 plant_sim:
   ros__parameters:

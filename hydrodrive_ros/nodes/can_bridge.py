@@ -79,6 +79,8 @@ SPECS = [
     Spec("speed_window", 0.1, "s of pump-ECU time a wheel speed is averaged over (0: last frame)", 0.0, 2.0),
     Spec("max_wheel_speed", 30.0, "m/s; a faster count jump is a counter reset", 0.1, 200.0),
     Spec("diagnostics_period", 1.0, "s between bus-health / diagnostics messages", 0.05, 60.0, read_only=True),
+    Spec("receive_batch", 0.0, "s the reader keeps collecting frames after the first one before decoding and "
+         "publishing them together (fewer wheel-speed messages; adds up to this latency)", 0.0, 0.05, read_only=True),
     Spec("reconnect_backoff_max", 2.0, "s, longest wait between reconnect attempts", 0.05, 60.0, read_only=True),
     AUTOSTART,
 ]
@@ -288,8 +290,9 @@ class CanBridgeNode(LifecycleNode):
             if msg is None:
                 continue
             batch = [msg]
+            until = time.monotonic() + self.p["receive_batch"]
             while len(batch) < BATCH:
-                more = connection.recv(0.0)
+                more = connection.recv(max(until - time.monotonic(), 0.0))
                 if more is None:
                     break
                 batch.append(more)

@@ -9,12 +9,12 @@ node is configured and activated here. A failing transition is logged by the nod
 and the process keeps running, unconfigured. A node that cannot even be built (plant_sim's bad
 parameter) stops the process at start with one line naming it and exit code 2.
 
-The executor is rclpy's SingleThreadedExecutor. ``HYDRODRIVE_EXECUTOR=events`` takes rclpy's
-EventsExecutor instead (Jazzy since 7.1.4): it waits for middleware events and keeps the timers
-in C++, where the SingleThreadedExecutor rebuilds its wait set of every entity in Python at
-each wake-up, and halves an idle node's CPU; but in the emulated VM a controller spun by it
-never received a message again after a SIGSTOP / SIGCONT of its process (issue 9's stale-command
-scenario; docs/testing.md), so it is not the default of a node that must keep hearing its inputs.
+The executor is rclpy's EventsExecutor where the installed rclpy has it (Jazzy since 7.1.4):
+it waits for middleware events and keeps the timers in C++, where the SingleThreadedExecutor
+rebuilds its wait set of every entity (parameter and lifecycle services included) in Python at
+each wake-up; that was most of an idle node's CPU (docs/testing.md). Its timers follow ROS time
+under use_sim_time as the classic executor's do. ``HYDRODRIVE_EXECUTOR=single`` forces the
+SingleThreadedExecutor (also the fallback on an older rclpy).
 """
 
 from __future__ import annotations
@@ -49,12 +49,12 @@ def _stop_on_signals(stop: threading.Event) -> None:
 
 
 def make_executor(context: Context | None = None) -> Executor:
-    """SingleThreadedExecutor, or the EventsExecutor with HYDRODRIVE_EXECUTOR=events (if rclpy has it).
+    """EventsExecutor when rclpy has it and HYDRODRIVE_EXECUTOR is not ``single``, else the classic one.
 
     Spin it with ``spin_once(timeout)`` in a loop: the EventsExecutor's ``spin()`` (rclpy 7.1.6)
     keeps a core busy.
     """
-    if os.environ.get("HYDRODRIVE_EXECUTOR", "single") == "events":
+    if os.environ.get("HYDRODRIVE_EXECUTOR", "events") != "single":
         try:
             from rclpy.experimental import EventsExecutor
         except ImportError:  # rclpy before 7.1.4

@@ -99,9 +99,16 @@ def source_hash() -> str:
     return digest.hexdigest()[:16]
 
 
+# DDS over UDP on loopback only, no Fast DDS shared-memory transport: a process stopped for a
+# second or more (the SIGSTOP scenario; a guest this slow) fails the peers' SHM port health
+# check, they re-create its port, and the resumed process never hears a message again (seen in
+# the VM: the controller deaf after SIGCONT). UDP has no such state. docs/integration_tests.md.
+DDS_ENV = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+
+
 def _base_env() -> dict[str, str]:
     drop = ("PYTHONPATH", "AMENT_PREFIX_PATH", "PYTHONDONTWRITEBYTECODE", "COLCON_PREFIX_PATH")
-    return {k: v for k, v in os.environ.items() if k not in drop}
+    return {**{k: v for k, v in os.environ.items() if k not in drop}, **DDS_ENV}
 
 
 def _site_packages(prefix: Path) -> Path:
@@ -473,6 +480,7 @@ class Observer:
 
         self.names = list(wheel_names)
         self.n = len(self.names)
+        os.environ.update(DDS_ENV)  # read when the participant is created, below
         self.context = rclpy.Context()  # own context, no signal handlers: pytest keeps Ctrl-C
         rclpy.init(args=[], context=self.context, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
@@ -493,9 +501,10 @@ class Observer:
         self._measured_args = (JointState, topics.MEASURED_SPEED,
                                lambda m: self._add("measured_speed", m, dict(zip(m.name, m.velocity, strict=False))),
                                OBSERVE_QOS)
-        self._measured_sub = None
-        sub(JointState, topics.ENGINE_SPEED,
-            lambda m: self._add("engine_speed", m, dict(zip(m.name, m.velocity, strict=False))), OBSERVE_QOS)
+        self._engine_args = (JointState, topics.ENGINE_SPEED,
+                             lambda m: self._add("engine_speed", m, dict(zip(m.name, m.velocity, strict=False))),
+                             OBSERVE_QOS)
+        self._measured_subs: list = []
         sub(DiagnosticArray, topics.DIAGNOSTICS,
             lambda m: self._add("diagnostics", m, [_status_dict(s) for s in m.status]), topics.STATE_QOS)
         sub(DiagnosticArray, topics.BUS_HEALTH,
@@ -504,10 +513,10 @@ class Observer:
         self.wheel_pubs = {w: node.create_publisher(Float64, topics.wheel_setpoint(w), topics.COMMANDS_QOS)
                            for w in self.names}
         self.where = ""  # appended to timeout messages: where the scenario keeps its logs
-        self.setpoint: np.ndarray | None = None  # published at 20 Hz while not None
+        self.setpoint: np.ndarray | None = None  # published every SETPOINT_PERIOD_S while not None
         self.setpoints_sent = 0
         self.last_setpoint_t = 0.0  # wall time of the last setpoint message
-        node.create_timer(0.05, self._publish_setpoint)
+        node.create_timer(SETPOINT_PERIOD_S, self._publish_setpoint)
         self.plant_params = AsyncParameterClient(node, "plant_sim")
         self.lifecycle = {name: LifecycleClient(node, name) for name in MANAGED}
         self._rclpy = rclpy
@@ -551,12 +560,15 @@ class Observer:
         return out if set(out) == set(self.names) else None
 
     def watch_measured(self, on: bool) -> None:
-        """Record the bridge's measured speeds (up to 200 messages/s: only while a test needs them)."""
-        if on and self._measured_sub is None:
-            self._measured_sub = self.node.create_subscription(*self._measured_args)
-        elif not on and self._measured_sub is not None:
-            self.node.destroy_subscription(self._measured_sub)
-            self._measured_sub = None
+        """Record the bridge's measured wheel and engine speeds (tens to hundreds of messages/s: only
+        while a test needs them; the guest's CPU is short)."""
+        if on and not self._measured_subs:
+            self._measured_subs = [self.node.create_subscription(*args)
+                                   for args in (self._measured_args, self._engine_args)]
+        elif not on:
+            for sub_ in self._measured_subs:
+                self.node.destroy_subscription(sub_)
+            self._measured_subs = []
         self.executor.wake()
 
     def since(self, key: str, t0: float, t1: float = math.inf, by: str = "t") -> list[Record]:
@@ -659,7 +671,11 @@ def health_value(records: Sequence[Record], key: str, status_part: str = "can_br
 # In the emulated guest plant_sim runs at half its step and frame rates and publishes its ground
 # truth at the control rate: at the defaults (100 Hz steps, encoders 50 Hz, truth 50 Hz) the
 # tractor stand-in alone took most of a vCPU next to the nodes under test (docs/testing.md).
-VM_PLANT = {"internal_step": 0.02, "encoder_rate": 25.0, "eec1_rate": 25.0, "true_state_rate": 10.0}
+VM_PLANT = {"internal_step": 0.02, "encoder_rate": 25.0, "eec1_rate": 10.0, "true_state_rate": 10.0}
+# can_bridge in the guest: one wheel-speed message per encoder cycle, not one per frame (plant_sim
+# sends the four frames a millisecond or so apart there)
+VM_BRIDGE = {"receive_batch": 0.005}
+SETPOINT_PERIOD_S = 0.1  # the observer's setpoint rate: the control rate (setpoint_timeout is 0.5 s)
 
 
 @dataclass
@@ -699,7 +715,7 @@ class System:
             "plant_sim": {"ros__parameters": {**bus, "engine_rpm": float(opts.engine_rpm),
                                               "engine_profile": [0.0, float(opts.engine_rpm)], "seed": opts.seed,
                                               **self.plant_overrides}},
-            "can_bridge": {"ros__parameters": {**bus, **opts.bridge}},
+            "can_bridge": {"ros__parameters": {**bus, **(VM_BRIDGE if vcan_vm.in_vm() else {}), **opts.bridge}},
             "controller": {"ros__parameters": dict(opts.controller)},
         }))
         self.procs = {

@@ -504,3 +504,20 @@ def test_error_in_a_transition_goes_to_neutral_and_unconfigured(ctx, cmap, monke
         assert len(after) >= 4 and neutral(after[-4:])  # on_error sent neutral on the way out
     finally:
         r.close()
+
+
+def test_receive_batch_publishes_one_message_per_encoder_cycle(ctx, cmap):
+    """receive_batch: frames arriving shortly after each other become one wheel-speed message
+    (one per encoder cycle instead of one per frame; the emulated VM's setting)."""
+    r = Rig(ctx, overrides=[Parameter("receive_batch", value=0.05)])
+    try:
+        assert r.spin_until(lambda: r.probe.count_publishers(topics.MEASURED_SPEED))
+        for k in range(2):
+            for i in range(4):
+                r.bus.send(cmap.encode_encoder(i, 1000 + 10 * k, 60000 + 20 * k, k))
+                time.sleep(0.002)  # a few ms apart, as plant_sim's four sends in a slow guest
+            r.spin(0.2)
+        assert r.spin_until(lambda: any(len(m.name) == 4 for m in r.speed))
+        assert [len(m.name) for m in r.speed] == [4]  # the first cycle gives no speed yet, the second one message
+    finally:
+        r.close()

@@ -17,9 +17,9 @@ def context():
     ctx.try_shutdown()
 
 
-def test_events_executor_when_asked(context, monkeypatch):
+def test_events_executor_by_default(context, monkeypatch):
     """The pinned rclpy (Jazzy >= 7.1.4) has rclpy.experimental.EventsExecutor."""
-    monkeypatch.setenv("HYDRODRIVE_EXECUTOR", "events")
+    monkeypatch.delenv("HYDRODRIVE_EXECUTOR", raising=False)
     executor = make_executor(context)
     try:
         assert type(executor).__name__ == "EventsExecutor"
@@ -27,8 +27,8 @@ def test_events_executor_when_asked(context, monkeypatch):
         executor.shutdown()
 
 
-def test_single_threaded_by_default(context, monkeypatch):
-    monkeypatch.delenv("HYDRODRIVE_EXECUTOR", raising=False)
+def test_single_threaded_when_asked(context, monkeypatch):
+    monkeypatch.setenv("HYDRODRIVE_EXECUTOR", "single")
     executor = make_executor(context)
     try:
         assert isinstance(executor, SingleThreadedExecutor)
