@@ -32,6 +32,11 @@ MEASURED = (  # (key, pattern): numbers of the notes the docs quote
     ("neutral_tick_s", re.compile(r"controller's neutral tick ([\d.]+) s after")),
     ("bridge_neutral_s", re.compile(r"bridge neutral ([\d.]+) s after the last command frame")),
     ("resumed_s", re.compile(r"control resumed ([\d.]+) s")),
+    ("pump_ecu_neutral_s", re.compile(r"pump ECU neutral ([\d.]+) s after")),
+    ("sigterm_neutral_s", re.compile(r"neutral frames ([\d.]+) s after SIGTERM")),
+    ("ticks_recorded", re.compile(r"(\d+) controller ticks recorded")),
+    ("iae_vcan_m", re.compile(r"wheel_\d (\d+\.\d+)/\d+\.\d+")),  # "IAE m (vcan / core): wheel_1 5.372/3.700"
+    ("iae_core_m", re.compile(r"wheel_\d \d+\.\d+/(\d+\.\d+)")),
 )
 
 

@@ -39,6 +39,11 @@ STARTUP_S = 60.0  # harness wait for the processes to come up (scaled)
 # Controller tick -> command frame on the bus (DDS + bridge), which "0.3 s plus one cycle" does not
 # cover; each check also asserts the controller's neutral tick itself against the bare deadline.
 FORWARDING_S = 0.1  # measured 30-60 ms in the emulated VM under load
+# The neutral tick lands anywhere in (timeout, timeout + one cycle] by the 10 Hz tick's phase; a tick
+# may also come late when the guest's two vCPUs are busy with the other processes. The stated
+# margin for that lateness (the issue: "give each deadline a stated margin"); the notes keep the
+# measured reaction, so a run that needed the margin shows it.
+TICK_LATE_S = 0.05
 
 
 @pytest.fixture(scope="module")
@@ -135,13 +140,13 @@ def check_neutral_in_time(scenario: Scenario, system: System, what: str, t_ref: 
     cmds = system.view.commands(system.recorder.since(t_ref - 1.0, t1), system.n)
     t_bus = max(settled_neutral(t, u != 0.0, t_ref) for t, u in zip(cmds.t, cmds.u, strict=True))
     scenario.note(f"{what}: neutral frames on the bus {t_bus - t_ref:.3f} s after, controller's neutral tick "
-                  f"{t_tick - t_ref:.3f} s after (deadline {deadline:.2f} s)")
-    if not t_tick - t_ref <= deadline:
+                  f"{t_tick - t_ref:.3f} s after (deadline {deadline:.2f} s, + {TICK_LATE_S} s for a late tick)")
+    if not t_tick - t_ref <= deadline + TICK_LATE_S:
         problems.append(f"{what}: the controller commanded neutral {t_tick - t_ref:.3f} s after, "
-                        f"more than {deadline:.2f} s")
-    if not t_bus - t_ref <= deadline + FORWARDING_S:
+                        f"more than {deadline:.2f} s + {TICK_LATE_S} s")
+    if not t_bus - t_ref <= deadline + TICK_LATE_S + FORWARDING_S:
         problems.append(f"{what}: neutral frames on the bus {t_bus - t_ref:.3f} s after, more than "
-                        f"{deadline:.2f} s + {FORWARDING_S} s forwarding")
+                        f"{deadline:.2f} s + {TICK_LATE_S} s + {FORWARDING_S} s forwarding")
 
 
 def _finite(x: float) -> float | None:
