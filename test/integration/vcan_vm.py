@@ -50,7 +50,8 @@ from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 CACHE_DIR = Path(os.environ.get("HYDRODRIVE_VM_CACHE", REPO_ROOT / ".cache" / "vcan-vm"))
-DEFAULT_TIMEOUT_S = float(os.environ.get("HYDRODRIVE_VM_TIMEOUT", "2700"))  # all vcan tests of a CI run fit in about 25 min
+# s for one guest run (boot included): all vcan tests of a CI run take about 25 min in the guest
+DEFAULT_TIMEOUT_S = float(os.environ.get("HYDRODRIVE_VM_TIMEOUT", "2700"))
 TIMEOUT_RC = 124  # like timeout(1)
 VM_FAILED_RC = 125  # the guest never reported an exit status (boot failure, crash)
 
