@@ -37,6 +37,7 @@ COMMENT = re.compile(r"<!--.*?-->", re.S)
 ALLOWED = {
     "0.1 s": "sample time (Table 1, eq. 1), encoder speed window, neutral period",
     "0.3 s": "encoder / engine / command timeouts (config/hydrodrive.yaml)",
+    "0.4 s": "a 0.3 s timeout plus one control cycle: the vcan scenarios' neutral deadline (issue 9)",
     "0.5 s": "setpoint_timeout, the shutdown wait for subscribers",
     "0.01 s": "plant_sim internal_step",
     "20 ms": "one 50 Hz encoder frame period",
