@@ -669,9 +669,11 @@ def health_value(records: Sequence[Record], key: str, status_part: str = "can_br
 
 
 # In the emulated guest plant_sim runs at half its step and frame rates and publishes its ground
-# truth at the control rate: at the defaults (100 Hz steps, encoders 50 Hz, truth 50 Hz) the
-# tractor stand-in alone took most of a vCPU next to the nodes under test (docs/testing.md).
-VM_PLANT = {"internal_step": 0.02, "encoder_rate": 25.0, "eec1_rate": 10.0, "true_state_rate": 10.0}
+# truth at half rate: at the defaults (100 Hz steps, encoders 50 Hz, truth 50 Hz) the tractor
+# stand-in alone took most of a vCPU next to the nodes under test (docs/testing.md). The truth
+# stays at 25 Hz, not lower: the pump ECU's neutral is seen in it (pump_neutral_after), and at
+# 10 Hz that observation alone could add 0.1 s to a 0.4 s deadline.
+VM_PLANT = {"internal_step": 0.02, "encoder_rate": 25.0, "eec1_rate": 10.0, "true_state_rate": 25.0}
 # can_bridge in the guest: one wheel-speed message per encoder cycle, not one per frame (plant_sim
 # sends the four frames a millisecond or so apart there)
 VM_BRIDGE = {"receive_batch": 0.005}
