@@ -195,5 +195,11 @@ def _displacement(layout: Layout, steering: np.ndarray, travel: np.ndarray, q: n
 
 def true_pose_step(layout: Layout, pose: Pose2D, speeds: np.ndarray, steering: np.ndarray, dt: float) -> Pose2D:
     """The ground-truth pose after ``dt`` s at true signed wheel speeds (m/s), as plant_sim integrates it."""
-    twist = layout.inverse(np.asarray(speeds, dtype=float), steering)
-    return integrate(pose, twist.vx * dt, twist.vy * dt, twist.wz * dt)[0]
+    return pose_step(pose, layout.twist_matrix(steering), speeds, dt)
+
+
+def pose_step(pose: Pose2D, twist_matrix: np.ndarray, speeds: np.ndarray, dt: float) -> Pose2D:
+    """``true_pose_step`` with the layout's twist matrix at the steering given (Layout.twist_matrix;
+    fixed while the steering is, so a caller stepping often computes it once)."""
+    vx, vy, wz = twist_matrix @ np.asarray(speeds, dtype=float)
+    return integrate(pose, vx * dt, vy * dt, wz * dt)[0]

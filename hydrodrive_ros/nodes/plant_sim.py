@@ -42,7 +42,7 @@ from hydrodrive_ros.can.can_map import CanMap
 from hydrodrive_ros.can.connection import BusConnection, BusFactory, make_bus_factory
 from hydrodrive_ros.can.tractor import ENCODER_MODES, ENGINE_MODES, MAX_RPM, EngineProfile, TractorSim
 from hydrodrive_ros.kinematics.layouts import make_layout
-from hydrodrive_ros.kinematics.odometry import Pose2D, integrate
+from hydrodrive_ros.kinematics.odometry import Pose2D, pose_step
 from hydrodrive_ros.nodes import topics
 from hydrodrive_ros.nodes.can_bridge import INTERFACES
 from hydrodrive_ros.nodes.node_parameters import (
@@ -237,10 +237,7 @@ class PlantSimNode(Node):
             true_due = self.sim.steps % self._true_every == 0
         for frame in frames:
             self.connection.send(frame)
-        # kinematics.odometry.true_pose_step with the steering's matrix kept (it changes only with the steering)
-        vx, vy, wz = self._twist_matrix @ self.sim.trace.speed[self._corner]
-        dt = self.sim.dt
-        self.true_pose = integrate(self.true_pose, vx * dt, vy * dt, wz * dt)[0]
+        self.true_pose = pose_step(self.true_pose, self._twist_matrix, self.sim.trace.speed[self._corner], self.sim.dt)
         stamp = None
         if self.pub_clock is not None:
             stamp = Time(nanoseconds=round(self.sim.t * 1e9)).to_msg()
